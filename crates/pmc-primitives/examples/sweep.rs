@@ -1,6 +1,8 @@
 //! Measures extraction on a RepCount-layout dataset for a grid of parameters.
 //!
 //! `cargo run --release -p pmc-primitives --example sweep -- DATASET [lambda,min,max,speed_weight,iters,clean,dp_sigma,speed_sigma,min_dev,minor_w,len_exp,cap,minima]...`
+//! A set may also (or only) hold `name=value` items after the positional ones: lambda, min, max,
+//! sw, minor, lenexp, cap, minima, prior, prior_len, anchored (0/1) (e.g. `prior=0.5,prior_len=8`).
 //! With no parameter sets it measures the defaults. `baseline` measures plain cubic fits on fixed
 //! 8-frame pieces (the reference numbers).
 
@@ -26,11 +28,14 @@ fn main() {
         return;
     }
     let sets = if sets.is_empty() { vec!["default".to_string()] } else { sets };
-    println!("set | lambda min max sw it clean | err_raw mean/med/p90 | err_clean mean/med | prim/rep median mean | at-mode | frames/prim | s");
+    println!("set | lambda min max sw it clean | err_raw mean/med/p90 | err_clean mean/med | prim/rep median mean | at-mode | frames/prim | s | extraction frames/s wall (thread cpu) | repaired");
     for s in sets {
         let mut p = ExtractParams::default();
         if s != "default" {
-            let v: Vec<f64> = s.split(',').map(|x| x.parse().expect("number")).collect();
+            // Positional values first, then any `name=value` (prior, prior_len, lambda, ...).
+            let (pos, named): (Vec<&str>, Vec<&str>) = s.split(',').partition(|x| !x.contains('='));
+            let v: Vec<f64> = pos.iter().map(|x| x.parse().expect("number")).collect();
+            let v = if v.is_empty() { vec![p.lambda, p.min_len as f64, p.max_len as f64] } else { v };
             p.lambda = v[0];
             p.min_len = v[1] as usize;
             p.max_len = v[2] as usize;
@@ -44,11 +49,37 @@ fn main() {
             if v.len() > 10 { p.length_exponent = v[10]; }
             if v.len() > 11 { p.period_prims = v[11]; }
             if v.len() > 12 { p.minima_bonus = v[12]; }
+            for kv in named {
+                let (k, x) = kv.split_once('=').unwrap();
+                let x: f64 = x.parse().expect("number");
+                match k {
+                    "lambda" => p.lambda = x,
+                    "min" => p.min_len = x as usize,
+                    "max" => p.max_len = x as usize,
+                    "sw" => p.speed_weight = x,
+                    "minor" => p.dp_minor_weight = x,
+                    "lenexp" => p.length_exponent = x,
+                    "cap" => p.period_prims = x,
+                    "minima" => p.minima_bonus = x,
+                    "prior" => p.period_prior = x,
+                    "prior_len" => p.period_prior_len = x,
+                    "anchored" => p.period_prior_anchored = x != 0.0,
+                    _ => panic!("unknown parameter {k}"),
+                }
+            }
         }
         let t0 = Instant::now();
         let mut acc = StatsAccumulator::new();
+        let (mut extract_s, mut extract_cpu) = (0.0, 0.0);
         for it in &ds.items {
-            let ex = match pmc_primitives::extract_detailed(&it.sequence, &p) {
+            let (te, ce) = (Instant::now(), thread_cpu_seconds());
+            let res = match (std::env::var_os("SWEEP_ORACLE"), it.labels.as_ref()) {
+                (Some(_), Some(l)) => pmc_primitives::extract_detailed_with_cycles(&it.sequence, &p, &l.cycles),
+                _ => pmc_primitives::extract_detailed(&it.sequence, &p),
+            };
+            extract_s += te.elapsed().as_secs_f64();
+            extract_cpu += thread_cpu_seconds() - ce;
+            let ex = match res {
                 Ok(ex) => ex,
                 Err(pmc_primitives::Error::NoDetections { .. }) => continue,
                 Err(e) => panic!("{}: {e}", it.sequence.source.name),
@@ -57,9 +88,25 @@ fn main() {
             if std::env::var_os("SWEEP_VERBOSE").is_some() {
                 if let Some(l) = it.labels.as_ref() {
                     let lens: Vec<usize> = l.cycles.iter().map(|c| c.1 - c.0).collect();
+                    let j = ex.cleaned.num_joints();
+                    let major = pmc_primitives::major_joints(ex.cleaned.layout());
+                    let period = pmc_primitives::estimate_period(ex.cleaned.positions(), j, &major);
+                    // Estimated cycles over the labelled span (vs the number of repetitions).
+                    let cp = pmc_primitives::estimate_phase(ex.cleaned.positions(), j, &major, period);
+                    let est = cp.as_ref().map(|c| {
+                        let ph = &c.phase;
+                        let (s0, e0) = (l.cycles[0].0, l.cycles[l.cycles.len() - 1].1.min(ph.len() - 1));
+                        format!("{:.1} cycle {:.1} irr {:.3}", ph[e0] - ph[s0], c.cycle, c.irregularity)
+                    });
+                    if std::env::var("SWEEP_ANCHORS").is_ok_and(|n| n == st.name) {
+                        if let Some(c) = &cp {
+                            let an: Vec<usize> = c.anchors.iter().map(|a| a.round() as usize).collect();
+                            println!("  anchors {an:?}\n  starts  {:?}", l.cycles.iter().map(|c| c.0).collect::<Vec<_>>());
+                        }
+                    }
                     println!(
-                        "  {} {:?} mode {:?} at {}/{} counts {:?} lens {:?}",
-                        st.name, it.labels.as_ref().map(|_| ()), st.repetition_mode, st.repetitions_at_mode,
+                        "  {} period {:?} est-cycles {:?} reps {} mode {:?} at {}/{} counts {:?} lens {:?}",
+                        st.name, period, est, l.cycles.len(), st.repetition_mode, st.repetitions_at_mode,
                         st.primitives_per_repetition.len(), st.primitives_per_repetition, lens
                     );
                 }
@@ -73,13 +120,22 @@ fn main() {
             v[v.len() / 2]
         };
         println!(
-            "{s} | {} {} {} {} {} {} | {:.2}/{:.2}/{:.2} (pt-median {:.2} seq-median {:.2}) | {:.2}/{:.2} | {} {:.2} | {:.3} | {:.1} | {:.2} | repaired pts {} frames {}",
+            "{s} | {} {} {} {} {} {} | {:.2}/{:.2}/{:.2} (pt-median {:.2} seq-median {:.2}) | {:.2}/{:.2} | {} {:.2} | {:.3} | {:.1} | {:.2} | {:.0} frames/s (cpu {:.0}) | repaired pts {} frames {}",
             p.lambda, p.min_len, p.max_len, p.speed_weight, p.robust_iters, p.clean.enabled,
             d.error_raw_mean, d.error_raw_median, d.error_raw_p90, d.error_raw_point_median, seq_med, d.error_clean_mean, d.error_clean_median,
             d.primitives_per_repetition_median, d.primitives_per_repetition_mean, d.repetitions_at_mode_fraction,
-            d.mean_primitive_frames, el, d.points_repaired, d.frames_repaired
+            d.mean_primitive_frames, el, d.frames as f64 / extract_s, d.frames as f64 / extract_cpu, d.points_repaired, d.frames_repaired
         );
     }
+}
+
+/// CPU time of this thread (Linux `/proc/thread-self/schedstat`, ns), NaN elsewhere: a rate that
+/// other processes on a loaded machine do not distort as much as wall-clock time.
+fn thread_cpu_seconds() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|x| x.parse::<f64>().ok()))
+        .map_or(f64::NAN, |ns| ns * 1e-9)
 }
 
 thread_local!(static FRAMES: std::cell::RefCell<Vec<f64>> = const { std::cell::RefCell::new(Vec::new()) });

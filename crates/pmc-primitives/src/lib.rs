@@ -102,6 +102,23 @@ pub struct ExtractParams {
     /// smoothed speed is the lowest within +-3 frames). 0 = off; `minima_bonus + speed_weight`
     /// must be < 1 so that every primitive still costs something.
     pub minima_bonus: f64,
+    /// Period-aware length prior (0 = off): when the sequence is periodic ([`estimate_period`],
+    /// P frames), m primitives per period are chosen (see `period_prior_len`) and every segment
+    /// of n frames costs `period_prior * lambda * ((n - P / m) / (P / m))^2` extra, so the
+    /// segments of one sequence have similar lengths, commensurate with its repetitions.
+    #[serde(default)]
+    pub period_prior: f64,
+    /// How the prior's m is chosen: 0 = the count per period of the DP without the prior,
+    /// rounded; > 0 = `round(P / period_prior_len)` (a typical primitive length in frames).
+    /// m is kept so that P / m lies in [min_len, max_len].
+    #[serde(default)]
+    pub period_prior_len: f64,
+    /// Phase of the prior: false = uniform (t / P, so the prior is one towards length P / m);
+    /// true = anchored on the cycles of the motion ([`estimate_phase`]), so a slower or faster
+    /// repetition gets proportionally longer or shorter segments: the prior then asks each
+    /// segment to cover 1 / m of its cycle.
+    #[serde(default)]
+    pub period_prior_anchored: bool,
     /// Reweighting passes of the robust final fit (0 = plain least squares).
     pub robust_iters: usize,
     /// Distance (canonical units) below which a point's robust weight stops growing.
@@ -121,6 +138,9 @@ impl Default for ExtractParams {
             length_exponent: 0.0,
             period_prims: 0.0,
             minima_bonus: 0.0,
+            period_prior: 0.0,
+            period_prior_len: 0.0,
+            period_prior_anchored: true,
             clean: CleanParams::default(),
             robust_iters: 5,
             robust_delta: 1.0,
@@ -129,6 +149,13 @@ impl Default for ExtractParams {
 }
 
 impl ExtractParams {
+    /// The measured setting that meets every repcount_dev target of the issue at once (README,
+    /// third sweep): the defaults with lambda 17000 and the anchored period prior at 32. Not the
+    /// default because models saved without the prior's fields would run with it (see README).
+    pub fn with_period_prior() -> ExtractParams {
+        ExtractParams { lambda: 17000.0, period_prior: 32.0, period_prior_anchored: true, ..ExtractParams::default() }
+    }
+
     pub fn with_lambda(mut self, lambda: f64) -> Self {
         self.lambda = lambda;
         self
@@ -174,6 +201,12 @@ impl ExtractParams {
         }
         if !(self.minima_bonus.is_finite() && self.minima_bonus >= 0.0 && self.minima_bonus + self.speed_weight < 1.0) {
             return bad(format!("minima_bonus must be >= 0 with minima_bonus + speed_weight < 1, got {}", self.minima_bonus));
+        }
+        if !(self.period_prior.is_finite() && self.period_prior >= 0.0) {
+            return bad(format!("period_prior must be finite and >= 0, got {}", self.period_prior));
+        }
+        if !(self.period_prior_len.is_finite() && self.period_prior_len >= 0.0) {
+            return bad(format!("period_prior_len must be finite and >= 0 (0 = from the DP's count), got {}", self.period_prior_len));
         }
         if self.robust_iters > 100 {
             return bad(format!("robust_iters must be <= 100, got {}", self.robust_iters));
@@ -235,6 +268,9 @@ fn major_or_all(layout: pmc_motion::Layout, j: usize) -> Vec<usize> {
     if m.is_empty() { (0..j).collect() } else { m }
 }
 
+/// Hysteresis of the cycle anchors of [`estimate_phase`], in standard deviations of the signal.
+const ANCHOR_HYSTERESIS: f64 = 0.3;
+
 /// Half-width of the window in which a turning point's speed is the lowest.
 const MINIMA_HALF_WINDOW: usize = 3;
 
@@ -278,6 +314,204 @@ pub fn estimate_period(xy: &[[f64; 2]], j: usize, joints: &[usize]) -> Option<f6
     peaks.into_iter().find(|&l| r[l] >= 0.5 * top && r[l] > 0.3).map(|l| l as f64)
 }
 
+/// The length prior's target P / m for period `period` and about `m` primitives per period: m is
+/// rounded to an integer >= 1 and then kept so that P / m lies in [min_len, max_len] where
+/// possible.
+pub fn prior_target_length(period: f64, m: f64, min_len: usize, max_len: usize) -> f64 {
+    let mut m = if m.is_finite() { m.round().max(1.0) } else { 1.0 };
+    let (lo, hi) = ((period / max_len as f64).ceil().max(1.0), (period / min_len as f64).floor().max(1.0));
+    if m < lo {
+        m = lo;
+    }
+    if m > hi {
+        m = hi;
+    }
+    period / m
+}
+
+/// Cycle lengths (frames) [`estimate_phase`] tries, besides a hint and its halves, thirds and
+/// quarters.
+pub const PHASE_CANDIDATES: [f64; 11] = [12.0, 16.0, 20.0, 25.0, 32.0, 40.0, 50.0, 64.0, 80.0, 100.0, 128.0];
+/// Most irregularity (median |gap - median gap| / median gap) of the anchors of a hinted cycle
+/// length, and of one found by search.
+pub const PHASE_HINT_MAX_IRREGULARITY: f64 = 0.2;
+pub const PHASE_MAX_IRREGULARITY: f64 = 0.06;
+/// Least fraction of the sequence the accepted anchors must span.
+pub const PHASE_MIN_COVERAGE: f64 = 0.5;
+
+/// The cycles of a periodic motion found by [`estimate_phase`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct CyclePhase {
+    /// Phase in cycles, len T + 1: +1 from one anchor to the next (round(gap / cycle) where
+    /// anchors are more than 1.5 cycles apart), linear in between, extended at 1 / cycle before
+    /// the first and after the last anchor.
+    pub phase: Vec<f64>,
+    /// The median anchor gap (frames).
+    pub cycle: f64,
+    pub anchors: Vec<f64>,
+    /// Median |gap - cycle| / cycle.
+    pub irregularity: f64,
+}
+
+/// The phase of a periodic motion, anchored on its cycles. For a cycle length c,
+/// [`cycle_anchors`] gives anchors; c is consistent if it has >= 3 anchors spanning at least
+/// [`PHASE_MIN_COVERAGE`] of the sequence with a median gap in [0.6 c, 1.6 c]. The `hint` (e.g.
+/// [`estimate_period`]) is used if consistent with irregularity <= [`PHASE_HINT_MAX_IRREGULARITY`];
+/// otherwise the most regular consistent one of [`PHASE_CANDIDATES`] (ties: the shorter) if its
+/// irregularity is <= [`PHASE_MAX_IRREGULARITY`]; otherwise `None`. Deterministic.
+pub fn estimate_phase(xy: &[[f64; 2]], j: usize, joints: &[usize], hint: Option<f64>) -> Option<CyclePhase> {
+    let t_n = xy.len() / j.max(1);
+    // (irregularity, median gap, anchors) of candidate c, if its anchors are consistent with it.
+    let score = |c: f64| -> Option<(f64, f64, Vec<f64>)> {
+        if !(c >= PHASE_CANDIDATES[0] && c <= t_n as f64 / 3.0) {
+            return None;
+        }
+        let an = cycle_anchors(xy, j, joints, c);
+        if an.len() < 3 || an[an.len() - 1] - an[0] < PHASE_MIN_COVERAGE * t_n as f64 {
+            return None;
+        }
+        let mut gaps: Vec<f64> = an.windows(2).map(|w| w[1] - w[0]).collect();
+        gaps.sort_by(|a, b| a.total_cmp(b));
+        let med = gaps[gaps.len() / 2];
+        if !(0.6 * c..=1.6 * c).contains(&med) {
+            return None;
+        }
+        let mut dev: Vec<f64> = gaps.iter().map(|g| (g - med).abs()).collect();
+        dev.sort_by(|a, b| a.total_cmp(b));
+        Some((dev[dev.len() / 2] / med, med, an))
+    };
+    // The hint's anchors when they are consistent with it, else the most regular candidate.
+    let chosen = match hint.and_then(score).filter(|b| b.0 <= PHASE_HINT_MAX_IRREGULARITY) {
+        Some(b) => Some(b),
+        None => {
+            let mut best: Option<(f64, f64, Vec<f64>)> = None;
+            for b in PHASE_CANDIDATES.iter().filter_map(|&c| score(c)) {
+                if best.as_ref().is_none_or(|x| b.0 < x.0) {
+                    best = Some(b);
+                }
+            }
+            best.filter(|b| b.0 <= PHASE_MAX_IRREGULARITY)
+        }
+    };
+    let (irregularity, cycle, anchors) = chosen?;
+    let mut knots: Vec<(f64, f64)> = vec![(anchors[0], 0.0)];
+    for w in anchors.windows(2) {
+        let gap = w[1] - w[0];
+        let cycles = if gap > 1.5 * cycle { (gap / cycle).round() } else { 1.0 };
+        let last = knots[knots.len() - 1].1;
+        knots.push((w[1], last + cycles));
+    }
+    let (first, last) = (knots[0], knots[knots.len() - 1]);
+    let phase = (0..=t_n)
+        .map(|t| {
+            let t = t as f64;
+            if t <= first.0 {
+                return first.1 - (first.0 - t) / cycle;
+            }
+            if t >= last.0 {
+                return last.1 + (t - last.0) / cycle;
+            }
+            let i = knots.partition_point(|k| k.0 <= t);
+            let (a, b) = (knots[i - 1], knots[i]);
+            a.1 + (b.1 - a.1) * (t - a.0) / (b.0 - a.0)
+        })
+        .collect();
+    Some(CyclePhase { phase, cycle, anchors, irregularity })
+}
+
+/// The cycle anchors (fractional frames, increasing) of [`estimate_phase`]: the upward zero
+/// crossings, with hysteresis, of the detrended, smoothed first principal component of `joints`.
+pub fn cycle_anchors(xy: &[[f64; 2]], j: usize, joints: &[usize], period: f64) -> Vec<f64> {
+    let t_n = xy.len() / j;
+    let linear = Vec::<f64>::new;
+    let d = 2 * joints.len();
+    if d == 0 || t_n < 4 || !(period >= 2.0) {
+        return linear();
+    }
+    let y: Vec<f64> = xy.chunks_exact(j).flat_map(|f| joints.iter().flat_map(move |&k| [f[k][0], f[k][1]])).collect();
+    // Detrend: minus the centred moving average over one period (prefix sums; shrinks at the ends).
+    let half = (period / 2.0).round().max(1.0) as usize;
+    let mut pre = vec![0.0; (t_n + 1) * d];
+    for t in 0..t_n {
+        for c in 0..d {
+            pre[(t + 1) * d + c] = pre[t * d + c] + y[t * d + c];
+        }
+    }
+    let mut z = vec![0.0; t_n * d];
+    for t in 0..t_n {
+        let (lo, hi) = (t.saturating_sub(half), (t + half + 1).min(t_n));
+        let n = (hi - lo) as f64;
+        for c in 0..d {
+            z[t * d + c] = y[t * d + c] - (pre[hi * d + c] - pre[lo * d + c]) / n;
+        }
+    }
+    // First principal component by power iteration on the covariance (deterministic start).
+    let mut cov = vec![0.0; d * d];
+    for f in z.chunks_exact(d) {
+        for a in 0..d {
+            for b in a..d {
+                cov[a * d + b] += f[a] * f[b];
+            }
+        }
+    }
+    for a in 0..d {
+        for b in 0..a {
+            cov[a * d + b] = cov[b * d + a];
+        }
+    }
+    let mut v = vec![1.0 / (d as f64).sqrt(); d];
+    for _ in 0..50 {
+        let w: Vec<f64> = (0..d).map(|a| (0..d).map(|b| cov[a * d + b] * v[b]).sum()).collect();
+        let n = w.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if n <= 1e-12 {
+            return linear();
+        }
+        v = w.into_iter().map(|x| x / n).collect();
+    }
+    let sig: Vec<f64> = z.chunks_exact(d).map(|f| f.iter().zip(&v).map(|(a, b)| a * b).sum()).collect();
+    // Gaussian smoothing, sigma = period / 8 (renormalised at the ends).
+    let sigma = (period / 8.0).max(0.5);
+    let r = (3.0 * sigma).ceil() as usize;
+    let kern: Vec<f64> = (0..=r).map(|i| (-0.5 * (i as f64 / sigma).powi(2)).exp()).collect();
+    let sm: Vec<f64> = (0..t_n)
+        .map(|t| {
+            let (lo, hi) = (t.saturating_sub(r), (t + r + 1).min(t_n));
+            let (mut s, mut w) = (0.0, 0.0);
+            for u in lo..hi {
+                let k = kern[u.abs_diff(t)];
+                s += k * sig[u];
+                w += k;
+            }
+            s / w
+        })
+        .collect();
+    // Anchors: upward zero crossings (linearly interpolated) with hysteresis: a crossing counts
+    // once the signal has been below -h before it and rises above +h after it (h = 0.3 standard
+    // deviations), so wiggles that do not swing through the whole cycle are no cycles.
+    let sd = (sm.iter().map(|x| x * x).sum::<f64>() / t_n as f64).sqrt();
+    if sd <= 1e-9 {
+        return linear();
+    }
+    let h = ANCHOR_HYSTERESIS * sd;
+    let mut anchors: Vec<f64> = Vec::new();
+    let (mut armed, mut crossing) = (false, None);
+    for t in 0..t_n {
+        if sm[t] < -h {
+            armed = true;
+            crossing = None;
+        } else if armed && t > 0 && sm[t - 1] < 0.0 && sm[t] >= 0.0 {
+            crossing = Some((t - 1) as f64 + -sm[t - 1] / (sm[t] - sm[t - 1]));
+        }
+        if armed && sm[t] > h {
+            if let Some(c) = crossing.take() {
+                anchors.push(c);
+            }
+            armed = false;
+        }
+    }
+    anchors
+}
+
 /// Per-joint weights of the DP cost: 1 for the major joints, `minor` for the others (all 1 if the
 /// layout has no major joint).
 fn dp_joint_weights(layout: pmc_motion::Layout, j: usize, minor: f64) -> Vec<f64> {
@@ -317,6 +551,54 @@ fn joint_speed(xy: &[[f64; 2]], j: usize, w: &[f64]) -> Vec<f64> {
 
 /// [`extract`], returning the canonical raw and cleaned inputs and the transform as well.
 pub fn extract_detailed(seq: &Sequence, params: &ExtractParams) -> Result<Extraction, Error> {
+    extract_impl(seq, params, None)
+}
+
+/// [`extract_detailed`] with the period prior's phase taken from known cycles [s, e) (e.g.
+/// labelled repetitions: +1 per cycle, linear within one, held in gaps) instead of estimated;
+/// only matters when `period_prior > 0`. It measures how far a perfect phase would go.
+pub fn extract_detailed_with_cycles(seq: &Sequence, params: &ExtractParams, cycles: &[(usize, usize)]) -> Result<Extraction, Error> {
+    extract_impl(seq, params, Some(cycles))
+}
+
+/// Phase (+1 per cycle, linear within one) from cycles [s, e); held constant in gaps, extended
+/// at the mean cycle rate before the first and after the last.
+fn phase_from_cycles(cycles: &[(usize, usize)], t_n: usize) -> Vec<f64> {
+    let mut knots: Vec<(f64, f64)> = Vec::new();
+    for (k, &(s, e)) in cycles.iter().enumerate() {
+        for (f, ph) in [(s as f64, k as f64), (e as f64, k as f64 + 1.0)] {
+            if knots.last().is_none_or(|&(lf, _)| f > lf) {
+                knots.push((f, ph));
+            }
+        }
+    }
+    let rate = if knots.len() >= 2 {
+        let (a, b) = (knots[0], knots[knots.len() - 1]);
+        (b.1 - a.1) / (b.0 - a.0)
+    } else {
+        0.0
+    };
+    (0..=t_n)
+        .map(|t| {
+            let t = t as f64;
+            if knots.is_empty() {
+                return 0.0;
+            }
+            if t <= knots[0].0 {
+                return knots[0].1 - (knots[0].0 - t) * rate;
+            }
+            let last = knots[knots.len() - 1];
+            if t >= last.0 {
+                return last.1 + (t - last.0) * rate;
+            }
+            let i = knots.partition_point(|k| k.0 <= t);
+            let (a, b) = (knots[i - 1], knots[i]);
+            a.1 + (b.1 - a.1) * (t - a.0) / (b.0 - a.0)
+        })
+        .collect()
+}
+
+fn extract_impl(seq: &Sequence, params: &ExtractParams, oracle_cycles: Option<&[(usize, usize)]>) -> Result<Extraction, Error> {
     params.validate()?;
     let t_n = seq.num_frames();
     if t_n == 0 {
@@ -374,7 +656,7 @@ pub fn extract_detailed(seq: &Sequence, params: &ExtractParams) -> Result<Extrac
         bc.push(0.0);
         bc
     });
-    let run_dp = |lambda: f64| {
+    let run_dp = |lambda: f64, phase: Option<&[f64]>| {
         let bc: Option<Vec<f64>> = unit_bc.as_ref().map(|u| u.iter().map(|v| v * lambda).collect());
         let opt = segment::DpOptions {
             lambda,
@@ -383,6 +665,8 @@ pub fn extract_detailed(seq: &Sequence, params: &ExtractParams) -> Result<Extrac
             boundary_cost: bc.as_deref(),
             length_exponent: params.length_exponent,
             length_ref: LENGTH_REF,
+            phase,
+            phase_weight: params.period_prior * lambda,
         };
         segment::segment(&flat, 2 * dp_cols.len(), &opt).ok_or(Error::NoSegmentation {
             frames: t_n,
@@ -390,9 +674,43 @@ pub fn extract_detailed(seq: &Sequence, params: &ExtractParams) -> Result<Extrac
             max_len: params.max_len,
         })
     };
-    let mut seg = run_dp(params.lambda)?;
-    let period = (params.period_prims > 0.0).then(|| estimate_period(xy, j, &major_or_all(seq.layout(), j))).flatten();
-    if let Some(p) = period {
+    let period = (params.period_prims > 0.0 || params.period_prior > 0.0)
+        .then(|| estimate_period(xy, j, &major_or_all(seq.layout(), j)))
+        .flatten();
+    // The motion's phase in repetitions (+1 per period), if the prior is on and there is one.
+    let cycle_phase: Option<Vec<f64>> = if params.period_prior <= 0.0 {
+        None
+    } else if let Some(c) = oracle_cycles.filter(|c| !c.is_empty()) {
+        Some(phase_from_cycles(c, t_n))
+    } else if params.period_prior_anchored {
+        estimate_phase(xy, j, &major_or_all(seq.layout(), j), period)
+            .filter(|c| c.cycle >= 2.0 * params.min_len as f64)
+            .map(|c| c.phase)
+            .or_else(|| period.map(|p| (0..=t_n).map(|t| t as f64 / p).collect()))
+    } else {
+        period.map(|p| (0..=t_n).map(|t| t as f64 / p).collect())
+    };
+    let prior_from_count = params.period_prior_len == 0.0;
+    let mut seg = if cycle_phase.is_some() && !prior_from_count {
+        None // the prior's m does not depend on the plain DP: skip it
+    } else {
+        Some(run_dp(params.lambda, None)?)
+    };
+    let phase: Option<Vec<f64>> = cycle_phase.map(|cp| {
+        let cycles = (cp[t_n] - cp[0]).max(1e-9);
+        let mean_period = t_n as f64 / cycles;
+        let m = match &seg {
+            Some(s) if prior_from_count => (s.bounds.len() - 1) as f64 / cycles,
+            _ => mean_period / params.period_prior_len,
+        };
+        let m = mean_period / prior_target_length(mean_period, m, params.min_len, params.max_len);
+        cp.iter().map(|v| v * m).collect()
+    });
+    if phase.is_some() {
+        seg = Some(run_dp(params.lambda, phase.as_deref())?);
+    }
+    let mut seg = seg.expect("a segmentation was computed");
+    if let (Some(p), true) = (period, params.period_prims > 0.0) {
         // At most `period_prims` primitives per period of the motion: raise lambda until so.
         let cap = (params.period_prims * t_n as f64 / p).max(1.0);
         let mut lambda = params.lambda;
@@ -401,7 +719,7 @@ pub fn extract_detailed(seq: &Sequence, params: &ExtractParams) -> Result<Extrac
                 break;
             }
             lambda *= PERIOD_FACTOR;
-            seg = run_dp(lambda)?;
+            seg = run_dp(lambda, phase.as_deref())?;
         }
     }
     let curves = segment::fit_c0_robust(xy, j, &seg.bounds, params.robust_iters, params.robust_delta);

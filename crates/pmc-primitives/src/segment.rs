@@ -83,6 +83,11 @@ pub struct DpOptions<'a> {
     pub length_exponent: f64,
     /// Reference number of samples of `length_exponent` (where the scale is 1).
     pub length_ref: f64,
+    /// Phase prior: with a phase p (len T + 1, non-decreasing, in units of the wanted segment), a
+    /// segment [a, b) costs `phase_weight * (p[b] - p[a] - 1)^2` extra, so every segment covers
+    /// about one unit of phase. With p[t] = t / L this is a prior towards length L.
+    pub phase: Option<&'a [f64]>,
+    pub phase_weight: f64,
 }
 
 impl DpOptions<'_> {
@@ -104,13 +109,17 @@ pub struct Segmentation {
 }
 
 /// Runs the DP on frame-major data `y` (T frames x `d` coordinates). Returns `None` when no
-/// segmentation with lengths in [min_len, max_len] exists (or T = 0).
+/// segmentation with lengths in [min_len, max_len] exists (or T = 0), or when a cost slice is
+/// shorter than documented.
 pub fn segment(y: &[f64], d: usize, opt: &DpOptions) -> Option<Segmentation> {
     if d == 0 || y.is_empty() || y.len() % d != 0 || opt.min_len == 0 || opt.max_len < opt.min_len {
         return None;
     }
     let t_n = y.len() / d;
     let (lmin, lmax) = (opt.min_len, opt.max_len.min(t_n));
+    if opt.boundary_cost.is_some_and(|bc| bc.len() < t_n + 1) || opt.phase.is_some_and(|p| p.len() < t_n + 1) {
+        return None;
+    }
     // Centre each coordinate on its mean (the fit error is translation invariant).
     let mut mean = vec![0.0; d];
     for f in y.chunks_exact(d) {
@@ -132,6 +141,7 @@ pub fn segment(y: &[f64], d: usize, opt: &DpOptions) -> Option<Segmentation> {
         if !best[a].is_finite() || a + lmin > t_n {
             continue;
         }
+        let pa = opt.phase.map_or(0.0, |p| p[a]);
         let f = &yc[a * d..(a + 1) * d];
         m0.copy_from_slice(f);
         m1.fill(0.0);
@@ -172,7 +182,8 @@ pub fn segment(y: &[f64], d: usize, opt: &DpOptions) -> Option<Segmentation> {
                 }
                 let err = (sumsq - proj).max(0.0) * scale[m];
                 let bc = if b < t_n { opt.boundary_cost.map_or(0.0, |bc| bc[b]) } else { 0.0 };
-                let cand = best[a] + err + opt.lambda + bc;
+                let pc = opt.phase.map_or(0.0, |p| opt.phase_weight * (p[b] - pa - 1.0) * (p[b] - pa - 1.0));
+                let cand = best[a] + err + opt.lambda + bc + pc;
                 if cand < best[b] {
                     best[b] = cand;
                     prev[b] = a;

@@ -5,6 +5,10 @@ use pmc_primitives::{extract_detailed, DatasetStats, Error, ExtractParams, Stats
 use std::path::PathBuf;
 
 fn measure() -> Option<DatasetStats> {
+    measure_with(&ExtractParams::default())
+}
+
+fn measure_with(params: &ExtractParams) -> Option<DatasetStats> {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/repcount_dev");
     if !dir.join("index.csv").is_file() {
         println!("skipped: {} not found", dir.display());
@@ -14,7 +18,7 @@ fn measure() -> Option<DatasetStats> {
     let mut acc = StatsAccumulator::new();
     let mut skipped = 0;
     for it in &ds.items {
-        match extract_detailed(&it.sequence, &ExtractParams::default()) {
+        match extract_detailed(&it.sequence, params) {
             Ok(ex) => {
                 ex.program.validate().unwrap();
                 assert_eq!(ex.program.max_boundary_gap(), 0.0);
@@ -43,9 +47,22 @@ fn repcount_dev_error_and_count_targets() {
 
 /// The issue's consistency target (>= 60% of repetitions at their sequence's mode). NOT MET at
 /// the defaults (measured 53%); kept as an ignored test so `cargo test -- --ignored` shows the gap.
+/// It is met with the period prior ([`ExtractParams::with_period_prior`], test below).
 #[test]
-#[ignore = "consistency target not yet met at the defaults (53% measured, 60% required)"]
+#[ignore = "consistency target not met at the defaults (53% measured, 60% required); met by ExtractParams::with_period_prior()"]
 fn repcount_dev_mode_consistency_target() {
     let Some(d) = measure() else { return };
+    assert!(d.repetitions_at_mode_fraction >= 0.6, "at-mode fraction {}", d.repetitions_at_mode_fraction);
+}
+
+/// Every target of the issue at once with the anchored period prior (measured: mean 5.30,
+/// median 3.02, 4 primitives per repetition, 61.8% at the mode).
+#[test]
+fn repcount_dev_all_targets_with_period_prior() {
+    let Some(d) = measure_with(&ExtractParams::with_period_prior()) else { return };
+    assert!(d.error_raw_mean <= 5.5, "mean error vs raw {}", d.error_raw_mean);
+    assert!(d.error_raw_median <= 3.5, "median error vs raw {}", d.error_raw_median);
+    let m = d.primitives_per_repetition_median;
+    assert!((2.0..=4.0).contains(&m), "median primitives per repetition {m}");
     assert!(d.repetitions_at_mode_fraction >= 0.6, "at-mode fraction {}", d.repetitions_at_mode_fraction);
 }

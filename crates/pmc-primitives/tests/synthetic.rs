@@ -61,6 +61,9 @@ fn exact_params() -> ExtractParams {
         length_exponent: 0.0,
         period_prims: 0.0,
         minima_bonus: 0.0,
+        period_prior: 0.0,
+        period_prior_len: 0.0,
+        period_prior_anchored: false,
         clean: CleanParams { enabled: false, ..CleanParams::default() },
         robust_iters: 0,
         robust_delta: 1.0,
@@ -139,8 +142,27 @@ fn dp_is_optimal_against_brute_force() {
         }
         let bc: Vec<f64> = (0..=t_n).map(|_| rng.range(0.0, 20.0)).collect();
         let (lmin, lmax) = (3 + trial % 2, 7 + trial % 3);
-        for (lambda, le) in [(0.0, 0.0), (15.0, 0.0), (200.0, 0.0), (15.0, 1.0), (200.0, 0.5)] {
-            let opt = DpOptions { lambda, min_len: lmin, max_len: lmax, boundary_cost: Some(&bc), length_exponent: le, length_ref: 10.0 };
+        // A phase prior: a non-uniform phase (units of the wanted segment), cost 40 (dphase - 1)^2.
+        let mut phase = vec![0.0];
+        for _ in 0..t_n {
+            let last = *phase.last().unwrap();
+            phase.push(last + rng.range(0.5, 2.0) / (lmin as f64 + 1.5));
+        }
+        let pw = 40.0;
+        for (lambda, le, with_lc) in
+            [(0.0, 0.0, false), (15.0, 0.0, false), (200.0, 0.0, false), (15.0, 1.0, false), (200.0, 0.5, false), (15.0, 0.0, true), (200.0, 0.5, true)]
+        {
+            let lcost = |a: usize, b: usize| if with_lc { pw * (phase[b] - phase[a] - 1.0).powi(2) } else { 0.0 };
+            let opt = DpOptions {
+                lambda,
+                min_len: lmin,
+                max_len: lmax,
+                boundary_cost: Some(&bc),
+                length_exponent: le,
+                length_ref: 10.0,
+                phase: with_lc.then_some(&phase[..]),
+                phase_weight: pw,
+            };
             // Samples of [a, b): b - a + 1, or b - a for the last segment.
             let samples = |a: usize, b: usize| if b < t_n { b - a + 1 } else { b - a };
             let scaled = |a: usize, b: usize| segment_error_direct(&y, d, a, b) * (10.0 / samples(a, b) as f64).powf(le);
@@ -150,7 +172,7 @@ fn dp_is_optimal_against_brute_force() {
             for b in compositions(t_n, lmin, lmax) {
                 let cost: f64 = b
                     .windows(2)
-                    .map(|w| scaled(w[0], w[1]) + lambda + if w[1] < t_n { bc[w[1]] } else { 0.0 })
+                    .map(|w| scaled(w[0], w[1]) + lambda + lcost(w[0], w[1]) + if w[1] < t_n { bc[w[1]] } else { 0.0 })
                     .sum();
                 if cost < best - 1e-9 {
                     best = cost;
@@ -161,7 +183,7 @@ fn dp_is_optimal_against_brute_force() {
             let dp_direct: f64 = dp
                 .bounds
                 .windows(2)
-                .map(|w| scaled(w[0], w[1]) + lambda + if w[1] < t_n { bc[w[1]] } else { 0.0 })
+                .map(|w| scaled(w[0], w[1]) + lambda + lcost(w[0], w[1]) + if w[1] < t_n { bc[w[1]] } else { 0.0 })
                 .sum();
             assert!((dp_direct - best).abs() < 1e-6 * best.max(1.0), "dp segmentation {:?} vs {:?}", dp.bounds, best_b);
         }
@@ -274,6 +296,9 @@ fn bad_input_is_an_error_not_a_panic() {
         ExtractParams { length_exponent: f64::NAN, ..ExtractParams::default() },
         ExtractParams { period_prims: -1.0, ..ExtractParams::default() },
         ExtractParams { minima_bonus: 0.8, ..ExtractParams::default() },
+        ExtractParams { period_prior: f64::NAN, ..ExtractParams::default() },
+        ExtractParams { period_prior: -1.0, ..ExtractParams::default() },
+        ExtractParams { period_prior_len: -2.0, ..ExtractParams::default() },
         ExtractParams { clean: CleanParams { half_window: 0, ..CleanParams::default() }, ..ExtractParams::default() },
     ] {
         assert!(matches!(extract(&s, &bad), Err(Error::InvalidParams(_))), "{bad:?}");
@@ -343,4 +368,56 @@ fn period_estimate_and_cap() {
     assert!(free.len() > 24, "{}", free.len());
     let capped = extract(&seq, &ExtractParams { period_prims: 2.0, ..base }).unwrap();
     assert!(capped.len() <= 24 && capped.len() < free.len(), "{} vs {}", capped.len(), free.len());
+}
+
+/// A periodic motion with a tempo change: the anchored phase counts its cycles, the prior keeps
+/// the same number of primitives per cycle, and a config saved before the prior existed loads
+/// with it off.
+#[test]
+fn period_prior_phase_and_old_configs() {
+    use pmc_primitives::{estimate_period, estimate_phase, major_joints};
+    // 13 joints; cycles of 30 frames, then of 40 (phase accumulates, no jump).
+    let mut phase = 0.0f64;
+    let mut xy = Vec::new();
+    let mut rng = Lcg(3);
+    let n_cycles_30 = 8;
+    let t_n = 30 * n_cycles_30 + 40 * 6;
+    for t in 0..t_n {
+        let step = if t < 30 * n_cycles_30 { 1.0 / 30.0 } else { 1.0 / 40.0 };
+        for jj in 0..13 {
+            let a = 2.0 * std::f64::consts::PI * phase;
+            let amp = 20.0 + 3.0 * jj as f64;
+            xy.push([200.0 + amp * a.sin() + rng.range(-1.0, 1.0), 150.0 + 10.0 * jj as f64 + amp * (a + 0.3).cos() + rng.range(-1.0, 1.0)]);
+        }
+        phase += step;
+    }
+    let seq = Sequence::from_positions(Layout::Common13, xy.clone(), CoordSpace::Canonical).unwrap();
+    let major = major_joints(Layout::Common13);
+    let p = estimate_period(&xy, 13, &major);
+    let cp = estimate_phase(&xy, 13, &major, p).expect("periodic");
+    let cycles = cp.phase[t_n] - cp.phase[0];
+    assert!((cycles - 14.0).abs() < 0.6, "{cycles} cycles, anchors {:?}", cp.anchors);
+    assert!(cp.irregularity < 0.2, "irregularity {}", cp.irregularity);
+    // Deterministic.
+    assert_eq!(estimate_phase(&xy, 13, &major, p), Some(cp.clone()));
+    // With the prior, the interior cycles (between anchors) all get the same primitive count.
+    let params = ExtractParams { period_prior: 32.0, period_prior_anchored: true, ..ExtractParams::default() };
+    let prog = extract(&seq, &params).unwrap();
+    prog.validate().unwrap();
+    let cyc: Vec<(usize, usize)> = cp.anchors.windows(2).map(|w| (w[0].round() as usize, w[1].round() as usize)).collect();
+    let spans: Vec<(usize, usize)> = prog.primitives.iter().map(|q| (q.start_frame, q.end_frame)).collect();
+    let counts = pmc_primitives::stats::primitives_per_repetition(&spans, &cyc);
+    let (m, at) = pmc_primitives::stats::mode(&counts).unwrap();
+    assert!(at * 10 >= counts.len() * 8, "counts {counts:?} (mode {m})");
+    // No cycles in a non-periodic motion: no phase, and the prior does nothing.
+    let line: Vec<[f64; 2]> = (0..200).flat_map(|t| (0..13).map(move |jj| [100.0 + t as f64, 100.0 + jj as f64 * 9.0])).collect();
+    assert_eq!(estimate_phase(&line, 13, &major, None), None);
+    // A config saved before the prior existed (no period_prior* fields) loads with it off.
+    let mut v = serde_json::to_value(ExtractParams::default()).unwrap();
+    for k in ["period_prior", "period_prior_len", "period_prior_anchored"] {
+        v.as_object_mut().unwrap().remove(k);
+    }
+    let old: ExtractParams = serde_json::from_value(v).unwrap();
+    assert_eq!((old.period_prior, old.period_prior_len, old.period_prior_anchored), (0.0, 0.0, false));
+    old.validate().unwrap();
 }

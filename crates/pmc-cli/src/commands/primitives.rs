@@ -13,7 +13,8 @@ in [start_frame, end_frame) with u = (t - start_frame) / (end_frame - start_fram
 [[[x0,y0],[x1,y1],[x2,y2],[x3,y3]], ...one per joint]}], \"reconstruction_error\"}\n  \
 One JSON object for a single sequence, JSON Lines (one object per sequence) for a dataset.\n\n\
 Examples:\n  pmc primitives ../shared/data/repcount_dev -o programs.jsonl --stats-json stats.json\n  \
-pmc primitives ../shared/data/repcount_dev --lambda 10000 --min-len 4 --max-len 30 -o p.jsonl")]
+pmc primitives ../shared/data/repcount_dev --lambda 10000 --min-len 4 --max-len 30 -o p.jsonl\n  \
+pmc primitives ../shared/data/repcount_dev --period-prior-preset -o p.jsonl   (lambda 17000, period prior 32 anchored)")]
 pub struct Args {
     /// A keypoint file, a folder of per-frame files, or a dataset directory.
     pub input: PathBuf,
@@ -32,6 +33,21 @@ pub struct Args {
     /// Longest primitive in frames.
     #[arg(long)]
     pub max_len: Option<usize>,
+    /// The measured setting that meets every repcount_dev target (lambda 17000, anchored period
+    /// prior 32); the other flags still override it.
+    #[arg(long)]
+    pub period_prior_preset: bool,
+    /// Weight of the period-aware length prior (0 = off): each primitive should cover 1 / m of
+    /// the motion's cycle, m per cycle from the plain DP's count.
+    #[arg(long)]
+    pub period_prior: Option<f64>,
+    /// Choose the prior's m as round(cycle / LEN) (a typical primitive length in frames) instead
+    /// of from the plain DP's count (0).
+    #[arg(long)]
+    pub period_prior_len: Option<f64>,
+    /// The prior's phase: anchored on the motion's cycles (true) or uniform, t / period (false).
+    #[arg(long)]
+    pub period_prior_anchored: Option<bool>,
     /// Also write the statistics (pooled and per sequence) as JSON to this file.
     #[arg(long)]
     pub stats_json: Option<PathBuf>,
@@ -39,7 +55,7 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<()> {
     let ds = common::read(&a.input, a.format)?;
-    let mut params = ExtractParams::default();
+    let mut params = if a.period_prior_preset { ExtractParams::with_period_prior() } else { ExtractParams::default() };
     if let Some(l) = a.lambda {
         params.lambda = l;
     }
@@ -48,6 +64,15 @@ pub fn run(a: Args) -> Result<()> {
     }
     if let Some(m) = a.max_len {
         params.max_len = m;
+    }
+    if let Some(w) = a.period_prior {
+        params.period_prior = w;
+    }
+    if let Some(l) = a.period_prior_len {
+        params.period_prior_len = l;
+    }
+    if let Some(b) = a.period_prior_anchored {
+        params.period_prior_anchored = b;
     }
     params.validate()?;
     let mut acc = StatsAccumulator::new();
@@ -90,8 +115,14 @@ pub fn run(a: Args) -> Result<()> {
 
 fn print_stats(d: &DatasetStats, p: &ExtractParams) {
     println!(
-        "primitives (lambda {}, lengths {}-{}): {} sequences, {} frames",
-        p.lambda, p.min_len, p.max_len, d.sequences, d.frames
+        "primitives (lambda {}, lengths {}-{}, period prior {}{}): {} sequences, {} frames",
+        p.lambda,
+        p.min_len,
+        p.max_len,
+        p.period_prior,
+        if p.period_prior > 0.0 { if p.period_prior_anchored { " anchored" } else { " uniform" } } else { "" },
+        d.sequences,
+        d.frames
     );
     println!(
         "  primitives  {} ({:.1} frames each, {:.2} per second, compression {:.3})",

@@ -20,12 +20,17 @@ Colours: the person's left side orange, right side blue. With --segments-from-la
 repetition gets its own palette colour (--colour-by exercise: one colour per exercise), and a\n  \
 timeline bar under the figure shows the segments and the current frame. --segments FILE reads a\n  \
 JSON with primitives[].start_frame/end_frame (or segments[].start/end, or a list of [start, end]).\n\n\
+--primitives FILE (from `pmc primitives`) draws the executed program coloured by primitive, the input\n  \
+in dark grey over it, both in canonical coordinates; with JSON Lines the sequence's name picks the\n  \
+program.\n\n\
 Examples:\n  \
 pmc simulate --program \"squat x4, jump_jack x6\" -o demo.json && pmc render demo.json -o demo.gif --segments-from-labels\n  \
 pmc render ../shared/data/repcount_dev --sequence 3 -o rc3.png --segments-from-labels --every 10\n  \
 pmc render input.json --over reconstruction.json -o compare.mp4 --fps 30\n  \
 pmc render demo.json -o frame.png --frames 40-41 --size 640x480\n  \
-pmc render demo.json -o primitives.gif --segments primitives.json --stride 2 --fit canonical")]
+pmc render demo.json -o primitives.gif --segments primitives.json --stride 2 --fit canonical\n  \
+pmc primitives demo.json -o prog.json && pmc render demo.json --primitives prog.json -o recon.gif\n  \
+pmc render ../shared/data/repcount_dev --sequence stu8_42.mp4 --primitives p.jsonl -o rc.png --frames 0-120")]
 pub struct Args {
     /// A keypoint file, a folder of per-frame files, or a dataset directory.
     pub input: PathBuf,
@@ -57,6 +62,12 @@ pub struct Args {
     /// Colour segments from a JSON file (primitives[].start_frame/end_frame).
     #[arg(long, conflicts_with = "segments_from_labels")]
     pub segments: Option<PathBuf>,
+    /// A concrete program (the output of `pmc primitives`: a JSON object, or JSON Lines where the
+    /// program is picked by the sequence's name): draws its reconstruction coloured by primitive,
+    /// with the input in grey over it, both in canonical coordinates, and the primitives as the
+    /// timeline's segments (unless --segments or --segments-from-labels say otherwise).
+    #[arg(long, conflicts_with = "over")]
+    pub primitives: Option<PathBuf>,
     /// With --segments-from-labels: one colour per repetition or per exercise.
     #[arg(long, default_value = "repetition", value_parser = ["repetition", "exercise"])]
     pub colour_by: String,
@@ -97,6 +108,9 @@ pub struct Args {
     #[arg(long, default_value = "ffmpeg")]
     pub ffmpeg: PathBuf,
 }
+
+/// The colour of the input drawn over a reconstruction (`--primitives`).
+const INPUT_OVER_RECONSTRUCTION: [u8; 3] = [45, 45, 45];
 
 fn parse_model(s: &str) -> Result<pmc_pose::ModelKind, String> {
     pmc_pose::ModelKind::from_name(s).ok_or_else(|| format!("unknown model '{s}' (known: {})", pmc_pose::ModelKind::NAMES.join(", ")))
@@ -181,6 +195,72 @@ fn pick<'a>(ds: &'a Dataset, sel: Option<&str>, path: &Path) -> Result<(usize, &
     }
 }
 
+/// Reads the concrete program of `seq` from FILE (`pmc primitives` output): a JSON object, or JSON
+/// Lines with one program per sequence, picked by name (a file with one program gives that one).
+/// The program must have the sequence's frame count and layout.
+pub fn read_program(path: &Path, seq: &pmc_motion::Sequence) -> Result<pmc_primitives::ConcreteProgram> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}", path.display()))?;
+    let whole = text.trim();
+    let mut programs = Vec::new();
+    // A pretty-printed single object spans many lines; JSON Lines has one object per line.
+    match pmc_primitives::ConcreteProgram::from_json(whole) {
+        Ok(p) => programs.push(p),
+        Err(first) => {
+            for (n, line) in whole.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
+                let p = pmc_primitives::ConcreteProgram::from_json(line.trim()).map_err(|e| {
+                    if n == 0 { anyhow!("{}: not a concrete program ({first})", path.display()) } else { anyhow!("{}: line {}: {e}", path.display(), n + 1) }
+                })?;
+                programs.push(p);
+            }
+        }
+    }
+    let name = &seq.source.name;
+    let pos = programs.iter().position(|p| !name.is_empty() && &p.name == name);
+    let program = match (pos, programs.len()) {
+        (Some(k), _) => programs.swap_remove(k),
+        (None, 1) => programs.pop().expect("one program"),
+        (None, n) => bail!("{}: none of its {n} programs is named '{name}' (the sequence drawn)", path.display()),
+    };
+    if program.num_frames != seq.num_frames() || program.layout != seq.layout() {
+        bail!(
+            "{}: program '{}' has {} frames of {} but sequence '{name}' has {} frames of {}",
+            path.display(),
+            program.name,
+            program.num_frames,
+            program.layout.name(),
+            seq.num_frames(),
+            seq.layout().name()
+        );
+    }
+    program.validate().with_context(|| format!("{}: program '{}'", path.display(), program.name))?;
+    Ok(program)
+}
+
+/// What `--primitives` draws: the executed program (canonical), the input mapped into the
+/// canonical frame (missing points stay missing), and the primitives' spans.
+pub struct Reconstruction {
+    pub executed: pmc_motion::Sequence,
+    pub input: pmc_motion::Sequence,
+    pub spans: Vec<(usize, usize)>,
+}
+
+impl Reconstruction {
+    /// Reads `seq`'s program from `path` ([`read_program`]) and executes it.
+    pub fn read(path: &Path, seq: &pmc_motion::Sequence) -> Result<Reconstruction> {
+        let program = read_program(path, seq)?;
+        let executed = program.execute().with_context(|| format!("{}: program '{}'", path.display(), program.name))?;
+        let (input, _) = pmc_motion::to_canonical(seq).with_context(|| format!("sequence '{}'", seq.source.name))?;
+        let spans = program.primitives.iter().map(|p| (p.start_frame, p.end_frame)).collect();
+        Ok(Reconstruction { executed, input, spans })
+    }
+
+    /// The input is drawn in thin dark grey lines over the coloured reconstruction.
+    pub fn style(style: &mut pmc_render::Style) {
+        style.overlay = INPUT_OVER_RECONSTRUCTION;
+        style.overlay_alpha = 0.85;
+    }
+}
+
 /// Reads segment spans from JSON: `primitives[].start_frame/end_frame`, `segments[].start/end`,
 /// or a list of `[start, end]` pairs or objects.
 pub fn read_segments(path: &Path) -> Result<Vec<(usize, usize)>> {
@@ -232,10 +312,16 @@ pub fn run(a: Args) -> Result<()> {
         common::read(&a.input, a.format)?
     };
     let (k, item) = pick(&ds, a.sequence.as_deref(), &a.input)?;
-    let seq = &item.sequence;
-    if seq.is_empty() {
+    if item.sequence.is_empty() {
         bail!("{}: sequence {k} has no frames", a.input.display());
     }
+    // --primitives: the executed program (canonical) is the figure, the input mapped into the
+    // canonical frame is drawn over it.
+    let recon = match &a.primitives {
+        Some(p) => Some(Reconstruction::read(p, &item.sequence)?),
+        None => None,
+    };
+    let seq = recon.as_ref().map_or(&item.sequence, |r| &r.executed);
     let backdrop = match over_video {
         Some(v) => {
             if seq.space != pmc_motion::CoordSpace::Pixels {
@@ -261,7 +347,7 @@ pub fn run(a: Args) -> Result<()> {
             let it = by_name.or_else(|| ods.items.get(if ods.len() > 1 { k } else { 0 }));
             Some(&it.ok_or_else(|| anyhow!("{}: has no sequence {k} to overlay", p.display()))?.sequence)
         }
-        None => None,
+        None => recon.as_ref().map(|r| &r.input),
     };
     let segments: Vec<Segment> = if a.segments_from_labels {
         let l = item.labels.as_ref().ok_or_else(|| anyhow!("{}: sequence {k} has no labels (--segments-from-labels)", a.input.display()))?;
@@ -272,6 +358,8 @@ pub fn run(a: Args) -> Result<()> {
         }
     } else if let Some(p) = &a.segments {
         pmc_render::segments_from_spans(&read_segments(p)?)
+    } else if let Some(r) = &recon {
+        pmc_render::segments_from_spans(&r.spans)
     } else {
         Vec::new()
     };
@@ -302,12 +390,24 @@ pub fn run(a: Args) -> Result<()> {
         frame_numbers: !a.no_frame_numbers,
         ..RenderOptions::default()
     };
+    let mut opts = opts;
+    if recon.is_some() {
+        Reconstruction::style(&mut opts.style);
+    }
     let name = if seq.source.name.is_empty() { format!("#{k}") } else { seq.source.name.clone() };
     let what = format!(
         "sequence {name} ({} frames{}{})",
         seq.num_frames(),
         if scene.segments.is_empty() { String::new() } else { format!(", {} segments", scene.segments.len()) },
-        if over.is_some() { ", with overlay" } else if backdrop.is_some() { ", over the video" } else { "" }
+        if recon.is_some() {
+            ", reconstruction coloured by primitive, input in grey"
+        } else if over.is_some() {
+            ", with overlay"
+        } else if backdrop.is_some() {
+            ", over the video"
+        } else {
+            ""
+        }
     );
     if let Some(parent) = a.output.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent).with_context(|| format!("{}: cannot create directory", parent.display()))?;
@@ -381,6 +481,80 @@ mod tests {
 
     fn args(v: &[&str]) -> Args {
         Cli::try_parse_from(std::iter::once("render").chain(v.iter().copied())).unwrap().args
+    }
+
+    /// `--primitives`: the executed program coloured by primitive with the input over it, from the
+    /// output of `pmc primitives` (a JSON object and JSON Lines), and bad programs refused.
+    #[test]
+    fn reconstruction_coloured_by_primitive() {
+        let dir = std::env::temp_dir().join(format!("pmc-render-prims-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let ds = pmc_sim::simulate_dataset(2, &pmc_sim::SimConfig::default(), 7).unwrap();
+        let input = dir.join("sim.json");
+        pmc_io::write_item_json(&ds.items[0], &input).unwrap();
+        let prog = dir.join("prog.json");
+        #[derive(clap::Parser)]
+        struct PCli {
+            #[command(flatten)]
+            args: super::super::primitives::Args,
+        }
+        let pa = |v: &[&str]| PCli::try_parse_from(std::iter::once("primitives").chain(v.iter().copied())).unwrap().args;
+        super::super::primitives::run(pa(&[input.to_str().unwrap(), "-o", prog.to_str().unwrap()])).unwrap();
+        let program = read_program(&prog, &ds.items[0].sequence).unwrap();
+        assert!(program.len() >= 2);
+
+        // What is drawn: the executed program, the canonical input, one segment per primitive.
+        let r = Reconstruction::read(&prog, &ds.items[0].sequence).unwrap();
+        assert_eq!(r.spans.len(), program.len());
+        assert_eq!(r.executed.positions(), program.execute().unwrap().positions());
+        let canon = pmc_motion::to_canonical(&ds.items[0].sequence).unwrap().0;
+        assert_eq!(r.input.num_frames(), canon.num_frames());
+        assert!(r.input.positions().iter().zip(canon.positions()).all(|(a, b)| a == b || (a[0].is_nan() && b[0].is_nan())));
+        // A frame of primitive 1 holds that primitive's colour and the grey input.
+        let t = program.primitives[1].start_frame + 1;
+        let mut ro = RenderOptions { timeline: false, frame_numbers: false, ..RenderOptions::default() };
+        Reconstruction::style(&mut ro.style);
+        let pixels = |img: &pmc_render::Image| -> Vec<[u8; 4]> {
+            (0..img.height).flat_map(|y| (0..img.width).map(move |x| (x, y))).map(|(x, y)| img.pixel(x, y)).collect()
+        };
+        let near = |p: &[u8; 4], c: [u8; 3], tol: i32| (0..3).all(|k| (p[k] as i32 - c[k] as i32).abs() <= tol);
+        // The reconstruction alone is drawn in primitive 1's colour, not primitive 0's.
+        let alone = Scene::new(&r.executed).with_segments(pmc_render::segments_from_spans(&r.spans));
+        let px = pixels(&pmc_render::render_frame(&alone, &ro, t).unwrap());
+        let want = pmc_render::palette(1);
+        assert!(px.iter().any(|p| near(p, want, 3)), "no pixel of primitive 1's colour {want:?}");
+        assert!(!px.iter().any(|p| near(p, pmc_render::palette(0), 3)), "primitive 0's colour in a frame of primitive 1");
+        let scene = Scene::new(&r.executed).with_overlay(&r.input).with_segments(pmc_render::segments_from_spans(&r.spans));
+        let px = pixels(&pmc_render::render_frame(&scene, &ro, t).unwrap());
+        // The input's grey at its alpha over the background.
+        let (c, bg, al) = (INPUT_OVER_RECONSTRUCTION, ro.style.background, ro.style.overlay_alpha);
+        let grey: [u8; 3] = std::array::from_fn(|k| (al * c[k] as f32 + (1.0 - al) * bg[k] as f32).round() as u8);
+        assert!(px.iter().any(|p| near(p, grey, 4)), "no input drawn ({grey:?})");
+        // The command writes it: one PNG frame.
+        let png = dir.join("frame.png");
+        let range = format!("{t}-{}", t + 1);
+        run(args(&[input.to_str().unwrap(), "--primitives", prog.to_str().unwrap(), "--frames", &range, "-o", png.to_str().unwrap()])).unwrap();
+        assert_eq!(&std::fs::read(&png).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
+        // The same program among others in JSON Lines is found by name; a GIF of a range works.
+        let jsonl = dir.join("progs.jsonl");
+        let other = pmc_primitives::extract(&ds.items[1].sequence, &pmc_primitives::ExtractParams::default()).unwrap();
+        std::fs::write(&jsonl, format!("{}\n{}\n", other.to_json().unwrap(), program.to_json().unwrap())).unwrap();
+        let gif = dir.join("recon.gif");
+        run(args(&[input.to_str().unwrap(), "--primitives", jsonl.to_str().unwrap(), "--frames", "0-6", "-o", gif.to_str().unwrap()])).unwrap();
+        assert_eq!(&std::fs::read(&gif).unwrap()[..6], b"GIF89a");
+
+        // A program of another sequence, a file without one, and --over with it: clear errors.
+        let only_other = dir.join("other.json");
+        std::fs::write(&only_other, other.to_json().unwrap()).unwrap();
+        let e = format!("{:#}", run(args(&[input.to_str().unwrap(), "--primitives", only_other.to_str().unwrap(), "-o", png.to_str().unwrap()])).unwrap_err());
+        assert!(e.contains("other.json") && e.contains("frames") && !e.contains('\n'), "{e}");
+        let not_prog = dir.join("not.json");
+        std::fs::write(&not_prog, "{\"segments\": []}").unwrap();
+        let e = format!("{:#}", run(args(&[input.to_str().unwrap(), "--primitives", not_prog.to_str().unwrap(), "-o", png.to_str().unwrap()])).unwrap_err());
+        assert!(e.contains("not.json") && e.contains("not a concrete program"), "{e}");
+        let both = Cli::try_parse_from(["render", input.to_str().unwrap(), "--primitives", "a.json", "--over", "b.json", "-o", "x.png"]);
+        assert!(both.is_err(), "--primitives and --over conflict");
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]
