@@ -3,12 +3,15 @@
 //! localisation mAP@0.3/0.5/0.7 on mixes built from each validation fold; the raw-frame network
 //! and the training-free periodicity counter as baselines.
 //!
-//! Counting rule: a video's count is the number of decoded repetition tokens and its exercise the
-//! majority token; nothing is chosen with the ground truth, nothing is tuned on a validation fold.
+//! Counting rule: a video's count is the number of repetitions of its program after the count
+//! refinement ([`crate::refine`]; `model_ctc_only` in the report: the decoded tokens alone) and its
+//! exercise the majority token; nothing is chosen with the ground truth, nothing is tuned on a
+//! validation fold.
 
 use crate::metrics::{edit_distance, map_per_concept, Detection};
 use crate::model::{InputKind, Model};
 use crate::pipeline::describe_units;
+use crate::refine::{refine_counts, RefineParams};
 use crate::recipe::{build_cache, train_recipe, units_for, Cached, RecipeParams};
 use crate::train::{annotated_cycles, make_mix, Video};
 use crate::{majority, periodicity_count, DescribeError};
@@ -54,10 +57,20 @@ fn gt_dets(seq: usize, l: &Labels) -> Vec<Detection> {
         .collect()
 }
 
-fn eval_model(model: &Model, held: &[Video], mixes: &[(Sequence, Labels)], acc: &mut Acc) -> Result<(), DescribeError> {
+/// Description of a prepared sequence: CTC, then the count refinement unless `refine` is `None`.
+fn describe_prepared(model: &Model, seq: &Sequence, refine: Option<&RefineParams>) -> Result<(Vec<crate::features::Unit>, crate::pipeline::Description), DescribeError> {
+    let u = units_for(seq, &model.config)?;
+    let d = describe_units(model, &u, "", seq.num_frames(), 8)?;
+    let d = match refine {
+        Some(p) => refine_counts(model, &u, seq, d, p)?,
+        None => d,
+    };
+    Ok((u, d))
+}
+
+fn eval_model(model: &Model, held: &[Video], mixes: &[(Sequence, Labels)], acc: &mut Acc, refine: Option<&RefineParams>) -> Result<(), DescribeError> {
     for v in held {
-        let u = units_for(v.seq, &model.config)?;
-        let d = describe_units(model, &u, "", v.seq.num_frames(), 8)?;
+        let (_, d) = describe_prepared(model, v.seq, refine)?;
         let toks = d.tokens();
         let id = acc.videos.len();
         let exact = toks == v.labels.cycle_types;
@@ -70,8 +83,7 @@ fn eval_model(model: &Model, held: &[Video], mixes: &[(Sequence, Labels)], acc: 
         acc.gts.extend(gt_dets(id, v.labels));
     }
     for (s, l) in mixes {
-        let u = units_for(s, &model.config)?;
-        let d = describe_units(model, &u, "", s.num_frames(), 8)?;
+        let (_, d) = describe_prepared(model, s, refine)?;
         let id = acc.mixes.len();
         for b in &d.program {
             for r in &b.repetitions {
@@ -115,8 +127,13 @@ fn summarise(acc: &Acc) -> serde_json::Value {
         serde_json::json!({"map@0.3": mean[0], "map@0.5": mean[1], "map@0.7": mean[2],
             "map_avg": mean.iter().sum::<f64>() / 3.0, "per_concept": m})
     };
+    let per_video: Vec<serde_json::Value> = acc
+        .videos
+        .iter()
+        .map(|x| serde_json::json!({"exercise": x.0, "count": x.1, "pred_exercise": x.2, "pred_count": x.3}))
+        .collect();
     let mut out = serde_json::json!({"overall": counting(&acc.videos), "per_concept": per,
-        "localisation_videos": ap(&acc.dets, &acc.gts)});
+        "localisation_videos": ap(&acc.dets, &acc.gts), "per_video": per_video});
     if !acc.mixes.is_empty() {
         let seqacc = acc.mixes.iter().filter(|(g, p)| g == p).count() as f64 / acc.mixes.len() as f64;
         let ned = acc.mixes.iter().map(|(g, p)| edit_distance(g, p) as f64 / g.len().max(1) as f64).sum::<f64>() / acc.mixes.len() as f64;
@@ -163,7 +180,7 @@ fn frames_flat(s: &Sequence) -> Vec<f32> {
 pub fn evaluate_model(model: &Model, videos: &[(Sequence, Labels)]) -> Result<serde_json::Value, DescribeError> {
     let held: Vec<Video> = videos.iter().map(|(s, l)| Video { seq: s, labels: l }).collect();
     let mut acc = Acc::default();
-    eval_model(model, &held, &[], &mut acc)?;
+    eval_model(model, &held, &[], &mut acc, Some(&RefineParams::default()))?;
     Ok(summarise(&acc))
 }
 
@@ -179,7 +196,7 @@ pub fn cross_validate(
         return Err(DescribeError::Input(format!("folds must be in 2..={}", videos.len())));
     }
     let mut report = serde_json::json!({"class_agnostic": true,
-        "counting_rule": "count = number of decoded repetition tokens; exercise = majority token"});
+        "counting_rule": "count = number of repetitions of the refined program (decoded tokens; a block takes the pose signal's peak count when that is >= 2x its tokens, see refine); exercise = majority token; model_ctc_only = without the refinement"});
     let mut rng = ChaCha8Rng::seed_from_u64(o.seed ^ 0xf01d);
     let mut idx: Vec<usize> = (0..videos.len()).collect();
     idx.shuffle(&mut rng);
@@ -227,7 +244,11 @@ pub fn cross_validate(
             })?;
             train_s.push(serde_json::json!({"variant": name, "fold": fold, "seconds": rep.seconds, "rounds": rep.rounds, "best_epochs": rep.best_epochs}));
             log(&format!("fold {fold} {name}: trained in {:.1} s, rounds {:?}, best epochs {:?}", rep.seconds, rep.rounds, rep.best_epochs));
-            eval_model(&model, &held, &mixes, accs.entry(name).or_default())?;
+            eval_model(&model, &held, &mixes, accs.entry(name).or_default(), Some(&RefineParams::default()))?;
+            if vi == 0 {
+                // The network's own counts, without the refinement (for the report).
+                eval_model(&model, &held, &mixes, accs.entry("model_ctc_only").or_default(), None)?;
+            }
         }
         if o.baselines {
             // Nearest centroid over pose statistics of the training videos.
@@ -270,7 +291,7 @@ pub fn cross_validate(
 pub fn table(report: &serde_json::Value) -> String {
     let mut s = String::new();
     s += &format!("{:<14} {:>6} {:>6} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}\n", "variant", "MAE", "OBO", "ExAcc", "SeqAcc", "NormED", "mAP.3", "mAP.5", "mAP.7");
-    for name in ["model", "raw_frames", "periodicity"] {
+    for name in ["model", "model_ctc_only", "raw_frames", "periodicity"] {
         let Some(r) = report.get(name) else { continue };
         let o = &r["overall"];
         let f = |v: &serde_json::Value| v.as_f64().map(|x| format!("{x:.3}")).unwrap_or_else(|| "-".into());

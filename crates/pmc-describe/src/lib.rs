@@ -16,6 +16,7 @@ pub mod metrics;
 pub mod model;
 pub mod pipeline;
 pub mod recipe;
+pub mod refine;
 pub mod train;
 
 /// Errors of the description model.
@@ -49,30 +50,21 @@ pub fn periodicity_count(frames: &[f32], d: usize, min_lag: usize) -> usize {
         return 0;
     }
     let t = frames.len() / d;
-    // Gaussian smoothing along time, per dimension.
-    let sigma = 2.0f64;
-    let r = 6usize;
-    let w: Vec<f64> = (0..=2 * r).map(|k| (-((k as f64 - r as f64).powi(2)) / (2.0 * sigma * sigma)).exp()).collect();
-    let mut x = vec![0.0f64; t * d];
-    for i in 0..t {
-        for k in 0..d {
-            let (mut s, mut ws) = (0.0, 0.0);
-            for (o, &wk) in w.iter().enumerate() {
-                let j = i as i64 + o as i64 - r as i64;
-                if j >= 0 && (j as usize) < t {
-                    s += wk * frames[j as usize * d + k] as f64;
-                    ws += wk;
-                }
-            }
-            x[i * d + k] = s / ws;
-        }
+    let x = refine::smooth_centre(frames, d, 2.0);
+    match periodicity_period(&x, d, min_lag) {
+        Some((period, _)) => ((t as f64 / period as f64).round() as usize).max(1),
+        None => 1,
     }
-    for k in 0..d {
-        let m = (0..t).map(|i| x[i * d + k]).sum::<f64>() / t as f64;
-        for i in 0..t {
-            x[i * d + k] -= m;
-        }
+}
+
+/// Period (frames) of a smoothed, centred T x D signal and its normalised autocorrelation there,
+/// by the rule of [`periodicity_count`]; `None` when the autocorrelation never drops below zero
+/// or has no local maximum after it does.
+pub fn periodicity_period(x: &[f64], d: usize, min_lag: usize) -> Option<(usize, f64)> {
+    if d == 0 || x.len() < d * 4 {
+        return None;
     }
+    let t = x.len() / d;
     let max_lag = t / 2;
     let ac = |lag: usize| -> f64 {
         let (mut s, mut e1, mut e2) = (0.0, 0.0, 0.0);
@@ -84,15 +76,13 @@ pub fn periodicity_count(frames: &[f32], d: usize, min_lag: usize) -> usize {
         s / (e1 * e2).sqrt().max(1e-12)
     };
     let vals: Vec<f64> = (0..=max_lag).map(ac).collect();
-    let Some(z) = (1..vals.len()).find(|&l| vals[l] < 0.0) else { return 1 };
+    let z = (1..vals.len()).find(|&l| vals[l] < 0.0)?;
     let peaks: Vec<usize> = (z.max(min_lag.max(1))..vals.len().saturating_sub(1))
         .filter(|&l| vals[l] >= vals[l - 1] && vals[l] >= vals[l + 1] && vals[l] > 0.0)
         .collect();
-    let Some(best) = peaks.iter().map(|&l| vals[l]).fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v)))) else {
-        return 1;
-    };
-    let period = peaks.into_iter().find(|&l| vals[l] >= 0.7 * best).unwrap_or(t);
-    ((t as f64 / period as f64).round() as usize).max(1)
+    let best = peaks.iter().map(|&l| vals[l]).fold(None, |m: Option<f64>, v| Some(m.map_or(v, |m| m.max(v))))?;
+    let period = peaks.into_iter().find(|&l| vals[l] >= 0.7 * best)?;
+    Some((period, vals[period]))
 }
 
 #[cfg(test)]

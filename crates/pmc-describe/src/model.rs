@@ -78,14 +78,15 @@ impl ModelConfig {
     }
 
     /// The saved extraction parameters. Fields a newer `ExtractParams` has and the saved ones lack
-    /// take today's default; every saved field is used as saved. Primitive models without saved
-    /// parameters are an error.
+    /// take their value in [`pmc_primitives::ExtractParams::unsaved_baseline`] (off for every knob
+    /// added later, so a model keeps the primitives it was trained on when defaults change);
+    /// every saved field is used as saved. Primitive models without saved parameters are an error.
     pub fn extract_params(&self) -> Result<pmc_primitives::ExtractParams, DescribeError> {
         let saved = self
             .extract
             .as_ref()
             .ok_or_else(|| DescribeError::Model("primitive model has no saved extraction parameters".into()))?;
-        let mut base = serde_json::to_value(pmc_primitives::ExtractParams::default())
+        let mut base = serde_json::to_value(pmc_primitives::ExtractParams::unsaved_baseline())
             .map_err(|e| DescribeError::Model(e.to_string()))?;
         fn merge(a: &mut serde_json::Value, b: &serde_json::Value) {
             match (a, b) {

@@ -255,6 +255,11 @@ pub struct RecipeParams {
     pub hidden: usize,
     pub context: Context,
     pub input: InputKind,
+    /// Primitive extraction of the training and described sequences (saved in the model's config).
+    /// Default: [`ExtractParams::without_period_prior`] (lambda 20000, no period prior), not
+    /// today's `ExtractParams::default()`: 5-fold CV on repcount_dev measured the description worse
+    /// on the period-prior primitives (network counts MAE 0.507 vs 0.427, NormED 0.627 vs 0.543),
+    /// although those are more consistent per repetition.
     pub extract: ExtractParams,
     pub augment: Augment,
     /// None: every annotated repetition; Some(k): k per concept.
@@ -273,7 +278,7 @@ impl Default for RecipeParams {
             hidden: 48,
             context: Context::Conv,
             input: InputKind::Primitives,
-            extract: ExtractParams::default(),
+            extract: ExtractParams::without_period_prior(),
             augment: Augment::default(),
             singles_per_concept: None,
             self_train_rounds: 2,

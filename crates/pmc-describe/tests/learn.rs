@@ -146,12 +146,16 @@ fn attention_context_runs_and_bad_features_are_errors() {
     let mut bad_ep = bad.clone();
     bad_ep.extract = Some(serde_json::json!({"min_len": 0}));
     assert!(Model::init(bad_ep, 0).is_err());
-    // Saved parameters win over today's defaults; missing fields take the defaults.
+    // Saved parameters win over today's defaults; missing fields take the unsaved baseline, in
+    // which knobs added after the first models are off (a model saved before the period prior
+    // existed runs without it although today's default has it on).
     let mut partial = bad.clone();
     partial.extract = Some(serde_json::json!({"lambda": 1234.0}));
     let ep = partial.extract_params().unwrap();
     assert_eq!(ep.lambda, 1234.0);
     assert_eq!(ep.max_len, ExtractParams::default().max_len);
+    assert!(ExtractParams::default().period_prior > 0.0);
+    assert_eq!(ep.period_prior, 0.0);
     bad.concepts.clear();
     assert!(Model::init(bad, 0).is_err());
 }

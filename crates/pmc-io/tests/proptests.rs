@@ -20,7 +20,7 @@ const CASES: &[(Format, &str, &str)] = &[
     (Format::Deepmimic, "x_joints3d.json", "humanoid3d_walk_excerpt_joints3d.json"),
 ];
 
-fn check(path: &Path, res: pmc_io::Result<pmc_motion::Dataset>, root: &Path) -> Result<(), TestCaseError> {
+fn check(_path: &Path, res: pmc_io::Result<pmc_motion::Dataset>, root: &Path) -> Result<(), TestCaseError> {
     if let Err(e) = res {
         prop_assert!(e.path.starts_with(root), "error names {} not {}", e.path.display(), root.display());
         let msg = e.to_string();

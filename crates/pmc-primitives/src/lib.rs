@@ -128,7 +128,7 @@ pub struct ExtractParams {
 impl Default for ExtractParams {
     fn default() -> ExtractParams {
         ExtractParams {
-            lambda: 20000.0,
+            lambda: 17000.0,
             min_len: 4,
             max_len: 30,
             speed_weight: 0.3,
@@ -138,7 +138,7 @@ impl Default for ExtractParams {
             length_exponent: 0.0,
             period_prims: 0.0,
             minima_bonus: 0.0,
-            period_prior: 0.0,
+            period_prior: 32.0,
             period_prior_len: 0.0,
             period_prior_anchored: true,
             clean: CleanParams::default(),
@@ -150,10 +150,24 @@ impl Default for ExtractParams {
 
 impl ExtractParams {
     /// The measured setting that meets every repcount_dev target of the issue at once (README,
-    /// third sweep): the defaults with lambda 17000 and the anchored period prior at 32. Not the
-    /// default because models saved without the prior's fields would run with it (see README).
+    /// third sweep): lambda 17000 and the anchored period prior at 32. It is the default.
     pub fn with_period_prior() -> ExtractParams {
-        ExtractParams { lambda: 17000.0, period_prior: 32.0, period_prior_anchored: true, ..ExtractParams::default() }
+        ExtractParams::default()
+    }
+
+    /// The defaults before the period prior (lambda 20000, no prior): the first released setting,
+    /// which the first description models were trained with.
+    pub fn without_period_prior() -> ExtractParams {
+        ExtractParams { lambda: 20000.0, period_prior: 0.0, ..ExtractParams::default() }
+    }
+
+    /// What a saved parameter set (a model's config) that lacks a field is completed with: the
+    /// defaults with every knob added after the first saved models switched off (today: the
+    /// period prior). Completing with [`ExtractParams::default`] instead would silently run an
+    /// older model on primitives it was not trained on whenever a default changes. A new knob
+    /// must be added here in its off state.
+    pub fn unsaved_baseline() -> ExtractParams {
+        ExtractParams { period_prior: 0.0, ..ExtractParams::default() }
     }
 
     pub fn with_lambda(mut self, lambda: f64) -> Self {

@@ -45,24 +45,20 @@ fn repcount_dev_error_and_count_targets() {
     assert!((2.0..=4.0).contains(&m), "median primitives per repetition {m}");
 }
 
-/// The issue's consistency target (>= 60% of repetitions at their sequence's mode). NOT MET at
-/// the defaults (measured 53%); kept as an ignored test so `cargo test -- --ignored` shows the gap.
-/// It is met with the period prior ([`ExtractParams::with_period_prior`], test below).
+/// Every target of the issue at once at the defaults (lambda 17000, anchored period prior 32;
+/// measured: mean 5.30, median 3.02, 4 primitives per repetition, 61.8% of repetitions at their
+/// sequence's mode).
 #[test]
-#[ignore = "consistency target not met at the defaults (53% measured, 60% required); met by ExtractParams::with_period_prior()"]
 fn repcount_dev_mode_consistency_target() {
     let Some(d) = measure() else { return };
     assert!(d.repetitions_at_mode_fraction >= 0.6, "at-mode fraction {}", d.repetitions_at_mode_fraction);
 }
 
-/// Every target of the issue at once with the anchored period prior (measured: mean 5.30,
-/// median 3.02, 4 primitives per repetition, 61.8% at the mode).
+/// The first defaults (no period prior) miss the consistency target (53.0% measured): the
+/// prior is what makes the difference.
 #[test]
-fn repcount_dev_all_targets_with_period_prior() {
-    let Some(d) = measure_with(&ExtractParams::with_period_prior()) else { return };
-    assert!(d.error_raw_mean <= 5.5, "mean error vs raw {}", d.error_raw_mean);
-    assert!(d.error_raw_median <= 3.5, "median error vs raw {}", d.error_raw_median);
-    let m = d.primitives_per_repetition_median;
-    assert!((2.0..=4.0).contains(&m), "median primitives per repetition {m}");
-    assert!(d.repetitions_at_mode_fraction >= 0.6, "at-mode fraction {}", d.repetitions_at_mode_fraction);
+fn repcount_dev_without_prior_is_less_consistent() {
+    let Some(old) = measure_with(&ExtractParams::without_period_prior()) else { return };
+    let Some(new) = measure() else { return };
+    assert!(old.repetitions_at_mode_fraction < new.repetitions_at_mode_fraction, "{} vs {}", old.repetitions_at_mode_fraction, new.repetitions_at_mode_fraction);
 }

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 #[derive(clap::Args)]
-#[command(after_help = "Examples:\n  pmc bench primitives\n  pmc bench primitives ../shared/data/repcount_dev --repeat 3\n  pmc bench primitives --period-prior-preset")]
+#[command(after_help = "Examples:\n  pmc bench primitives\n  pmc bench primitives ../shared/data/repcount_dev --repeat 3\n  pmc bench primitives --no-period-prior")]
 pub struct Args {
     /// What to benchmark: `primitives` (extraction at default settings) or `describe` (one
     /// 1800-frame sequence end to end with the bundled model: load, primitives, network, decode,
@@ -21,10 +21,10 @@ pub struct Args {
     /// `describe`: model directory (default: the bundled model).
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// `primitives`: extract with `ExtractParams::with_period_prior()` (lambda 17000, anchored
-    /// period prior 32) instead of the defaults.
+    /// `primitives`: extract with the defaults before the period prior (lambda 20000, no prior)
+    /// instead of today's defaults.
     #[arg(long)]
-    pub period_prior_preset: bool,
+    pub no_period_prior: bool,
 }
 
 /// Peak resident memory (VmHWM) in KiB, from /proc/self/status.
@@ -40,7 +40,7 @@ pub fn run(a: Args) -> Result<()> {
     }
     let dir = a.dataset.unwrap_or_else(|| PathBuf::from("../shared/data/repcount_dev"));
     let ds = pmc_io::read_repcount(&dir)?;
-    let params = if a.period_prior_preset { ExtractParams::with_period_prior() } else { ExtractParams::default() };
+    let params = if a.no_period_prior { ExtractParams::without_period_prior() } else { ExtractParams::default() };
     let mut best = f64::INFINITY;
     let (mut frames, mut prims) = (0usize, 0usize);
     for _ in 0..a.repeat.max(1) {
@@ -59,7 +59,7 @@ pub fn run(a: Args) -> Result<()> {
         }
         best = best.min(t0.elapsed().as_secs_f64());
     }
-    let which = if a.period_prior_preset { "the period-prior preset" } else { "default parameters" };
+    let which = if a.no_period_prior { "the defaults without the period prior" } else { "default parameters" };
     println!("bench primitives: {} ({} sequences), one thread, {which}", dir.display(), ds.len());
     println!("  frames      {frames} -> {prims} primitives");
     println!("  time        {:.3} s (best of {})", best, a.repeat.max(1));

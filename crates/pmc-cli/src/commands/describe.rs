@@ -6,6 +6,7 @@ use anyhow::{Context as _, Result};
 use pmc_describe::model::Model;
 use pmc_describe::pipeline::describe_units;
 use pmc_describe::recipe::units_for;
+use pmc_describe::refine::{refine_counts, RefineParams};
 use pmc_io::Format;
 use pmc_describe::pipeline::Description;
 use pmc_motion::Sequence;
@@ -27,6 +28,11 @@ pub struct Args {
     /// Prefix-beam width.
     #[arg(long, default_value_t = 8)]
     pub beam: usize,
+    /// The network's counts only: no count refinement from the pose signal's periodicity (by
+    /// default a block whose periodic peaks outnumber its decoded repetitions at least twice
+    /// takes the peak count; see pmc-describe's `refine`).
+    #[arg(long)]
+    pub no_refine: bool,
     /// Video input: only look inside this pixel rectangle x,y,w,h.
     #[arg(long, value_parser = super::pose::parse_roi, help_heading = "Video input")]
     pub roi: Option<pmc_pose::Roi>,
@@ -52,12 +58,16 @@ pub fn load_model(m: &Option<PathBuf>) -> Result<Model> {
 }
 
 /// Describes one (raw) sequence: the common preprocessing, the model's units, network, decoding,
-/// alignment.
-pub fn describe_sequence(model: &Model, s: &Sequence, beam: usize) -> Result<Description> {
+/// alignment, then (unless `refine` is `None`) the count refinement.
+pub fn describe_sequence(model: &Model, s: &Sequence, beam: usize, refine: Option<&RefineParams>) -> Result<Description> {
     let name = s.source.name.clone();
     let prep = pmc_describe::features::prepare(s).with_context(|| name.clone())?;
     let units = units_for(&prep, &model.config).with_context(|| name.clone())?;
-    Ok(describe_units(model, &units, &name, s.num_frames(), beam)?)
+    let d = describe_units(model, &units, &name, s.num_frames(), beam)?;
+    Ok(match refine {
+        Some(p) => refine_counts(model, &units, &prep, d, p).with_context(|| name.clone())?,
+        None => d,
+    })
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -79,7 +89,8 @@ pub fn run(a: Args) -> Result<()> {
     for it in &ds.items {
         let s = &it.sequence;
         let name = s.source.name.clone();
-        let d = describe_sequence(&model, s, a.beam)?;
+        let refine = RefineParams::default();
+        let d = describe_sequence(&model, s, a.beam, (!a.no_refine).then_some(&refine))?;
         if a.json {
             println!("{}", serde_json::to_string(&d)?);
         } else if ds.len() == 1 {
@@ -94,7 +105,7 @@ pub fn run(a: Args) -> Result<()> {
 /// `pmc bench describe`: one 1800-frame sequence (RepCount videos concatenated, or simulated when
 /// the dataset is absent) written to a sequence JSON file, then, on this one thread, the best of
 /// `repeat` runs of: load the model, read the file, preprocess, extract primitives, network,
-/// prefix-beam decoding, forced alignment.
+/// prefix-beam decoding, forced alignment, count refinement.
 pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) -> Result<()> {
     const FRAMES: usize = 1800;
     let dir = dataset.unwrap_or_else(|| PathBuf::from("../shared/data/repcount_dev"));
@@ -135,6 +146,7 @@ pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) ->
         let units = units_for(&prep, &m.config)?;
         let t3 = Instant::now();
         let d = describe_units(&m, &units, "bench1800", s.num_frames(), 8)?;
+        let d = refine_counts(&m, &units, &prep, d, &RefineParams::default())?;
         let t4 = Instant::now();
         let total = (t4 - t0).as_secs_f64();
         if total < best.0 {
@@ -149,7 +161,7 @@ pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) ->
     println!("  model load  {:.1} ms", best.1 * 1e3);
     println!("  read+prep   {:.1} ms  (NPY file, common preprocessing)", best.2 * 1e3);
     println!("  primitives  {:.1} ms  ({k} units)", best.3 * 1e3);
-    println!("  net+decode+align {:.1} ms", best.4 * 1e3);
+    println!("  net+decode+align+refine {:.1} ms", best.4 * 1e3);
     println!("  program     {}", d.program_text(seq.fps));
     Ok(())
 }

@@ -14,7 +14,7 @@ in [start_frame, end_frame) with u = (t - start_frame) / (end_frame - start_fram
 One JSON object for a single sequence, JSON Lines (one object per sequence) for a dataset.\n\n\
 Examples:\n  pmc primitives ../shared/data/repcount_dev -o programs.jsonl --stats-json stats.json\n  \
 pmc primitives ../shared/data/repcount_dev --lambda 10000 --min-len 4 --max-len 30 -o p.jsonl\n  \
-pmc primitives ../shared/data/repcount_dev --period-prior-preset -o p.jsonl   (lambda 17000, period prior 32 anchored)")]
+pmc primitives ../shared/data/repcount_dev --no-period-prior -o p.jsonl   (lambda 20000, no period prior)")]
 pub struct Args {
     /// A keypoint file, a folder of per-frame files, or a dataset directory.
     pub input: PathBuf,
@@ -33,10 +33,10 @@ pub struct Args {
     /// Longest primitive in frames.
     #[arg(long)]
     pub max_len: Option<usize>,
-    /// The measured setting that meets every repcount_dev target (lambda 17000, anchored period
-    /// prior 32); the other flags still override it.
+    /// The defaults before the period prior (lambda 20000, no prior: what the first description
+    /// models were trained with); the other flags still override it.
     #[arg(long)]
-    pub period_prior_preset: bool,
+    pub no_period_prior: bool,
     /// Weight of the period-aware length prior (0 = off): each primitive should cover 1 / m of
     /// the motion's cycle, m per cycle from the plain DP's count.
     #[arg(long)]
@@ -55,7 +55,7 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<()> {
     let ds = common::read(&a.input, a.format)?;
-    let mut params = if a.period_prior_preset { ExtractParams::with_period_prior() } else { ExtractParams::default() };
+    let mut params = if a.no_period_prior { ExtractParams::without_period_prior() } else { ExtractParams::default() };
     if let Some(l) = a.lambda {
         params.lambda = l;
     }

@@ -121,8 +121,9 @@ impl RecipeOpts {
             hidden: self.hidden,
             context: self.context,
             input: self.units,
-            // Read now, at training time, and saved in the model's config.json.
-            extract: pmc_primitives::ExtractParams::default(),
+            // Saved in the model's config.json; the recipe's extraction (no period prior: it
+            // measured worse for description, see pmc-describe's RecipeParams).
+            extract: pmc_describe::recipe::RecipeParams::default().extract,
             augment,
             singles_per_concept: self.singles_per_concept,
             self_train_rounds: self.self_train_rounds,

@@ -1,0 +1,373 @@
+//! Count refinement from the periodicity of the pose signal.
+//!
+//! The CTC network under-detects repetitions it is unsure of: on slow exercises (squats, bench
+//! presses, sit-ups: 2-4 long primitives per repetition) it often emits a few tokens, or none, for
+//! a clearly periodic stretch of motion. This step checks each decoded block against a
+//! training-free count of the same stretch and takes that count when the network has clearly
+//! missed repetitions:
+//!
+//! 1. Every block gets a *territory*: its own span extended by `extend` mean repetition lengths
+//!    of the block on both sides, but never past the midpoint of the gap to a neighbouring block
+//!    (nor the sequence ends).
+//! 2. On the territory: the prepared pose signal (T x 2J) is smoothed (Gaussian, sigma 2 frames)
+//!    and centred; its first principal component (power iteration on the 2J x 2J covariance) is
+//!    the 1D movement signal; the period P comes from its multi-dimensional autocorrelation
+//!    ([`crate::periodicity_period`]).
+//! 3. Peaks: local maxima that rise more than `prominence` x (90th - 10th percentile) above the
+//!    lowest value within +-P frames; maxima closer than `merge` x P keep the higher. Counted on
+//!    the component and on its negation (which extremum is the rest pose is unknown): n
+//!    repetitions from rest to rest show n far-pose extrema and n + 1 rest-pose ones, so the
+//!    count is the smaller of the two.
+//! 4. When that count is at least `min_count` and at least `factor` x the block's CTC count, the
+//!    block takes it; its repetitions run between consecutive rest extrema (when there are
+//!    count + 1 of them), else from midpoint to midpoint around the far extrema (the ends
+//!    extended by half the median spacing). Concept and score (the mean score of the block's CTC
+//!    tokens) stay.
+//! 5. A sequence with no decoded token at all is one territory; if it is periodic (count >=
+//!    `min_count`, autocorrelation at the period >= `min_periodicity`), it becomes one block of
+//!    the concept with the largest summed posterior, score = that concept's mean posterior.
+//!
+//! The network's own counts are kept whenever it found at least 1 / `factor` of the peaks, so
+//! refinement only ever adds repetitions where the network clearly missed them.
+
+use crate::model::Model;
+use crate::pipeline::{model_features, Block, Description, Repetition};
+use crate::DescribeError;
+use pmc_motion::Sequence;
+
+/// Parameters of [`refine_counts`].
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RefineParams {
+    /// Replace a block's count when the peak count is at least this many times larger.
+    pub factor: f64,
+    /// Smallest peak count that may replace a CTC count.
+    pub min_count: usize,
+    /// Peak prominence as a fraction of the component's 10-90 percentile range.
+    pub prominence: f64,
+    /// Peaks closer than this fraction of the period are merged.
+    pub merge: f64,
+    /// Gaussian smoothing (frames) of the pose signal.
+    pub sigma: f64,
+    /// Autocorrelation at the period needed to create a block where the network emitted nothing.
+    pub min_periodicity: f64,
+    /// How far a block's territory reaches beyond its own span, in mean repetition lengths of
+    /// the block (never past the midpoint of the gap to a neighbouring block).
+    pub extend: f64,
+}
+
+impl Default for RefineParams {
+    fn default() -> Self {
+        RefineParams { factor: 2.0, min_count: 2, prominence: 0.4, merge: 0.5, sigma: 2.0, min_periodicity: 0.3, extend: 1.0 }
+    }
+}
+
+/// Peak analysis of a stretch of motion.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PeakCount {
+    /// The smaller of the peak counts of the component and of its negation.
+    pub count: usize,
+    /// Frames (relative to the stretch) of the extrema the repetitions are placed by.
+    pub extrema: Vec<usize>,
+    /// Whether `extrema` are the count + 1 rest poses bounding the repetitions (else the count
+    /// far poses, one inside each repetition).
+    pub bounded: bool,
+    /// Period in frames.
+    pub period: usize,
+    /// Normalised autocorrelation at the period.
+    pub periodicity: f64,
+}
+
+/// Gaussian smoothing along time of a T x D row-major signal, then mean removal per dimension.
+pub(crate) fn smooth_centre(frames: &[f32], d: usize, sigma: f64) -> Vec<f64> {
+    let t = frames.len() / d;
+    let r = (3.0 * sigma).ceil().max(1.0) as usize;
+    let w: Vec<f64> = (0..=2 * r).map(|k| (-((k as f64 - r as f64).powi(2)) / (2.0 * sigma * sigma).max(1e-9)).exp()).collect();
+    let mut x = vec![0.0f64; t * d];
+    for i in 0..t {
+        for k in 0..d {
+            let (mut s, mut ws) = (0.0, 0.0);
+            for (o, &wk) in w.iter().enumerate() {
+                let j = i as i64 + o as i64 - r as i64;
+                if j >= 0 && (j as usize) < t {
+                    s += wk * frames[j as usize * d + k] as f64;
+                    ws += wk;
+                }
+            }
+            x[i * d + k] = s / ws;
+        }
+    }
+    for k in 0..d {
+        let m = (0..t).map(|i| x[i * d + k]).sum::<f64>() / t.max(1) as f64;
+        for i in 0..t {
+            x[i * d + k] -= m;
+        }
+    }
+    x
+}
+
+/// First principal component scores of a centred T x D signal (power iteration from a fixed
+/// start, so deterministic).
+fn first_component(x: &[f64], d: usize) -> Vec<f64> {
+    let t = x.len() / d;
+    let mut c = vec![0.0f64; d * d];
+    for i in 0..t {
+        let row = &x[i * d..(i + 1) * d];
+        for a in 0..d {
+            for b in 0..d {
+                c[a * d + b] += row[a] * row[b];
+            }
+        }
+    }
+    let mut w = vec![1.0f64 / (d as f64).sqrt(); d];
+    for _ in 0..100 {
+        let mut n: Vec<f64> = (0..d).map(|a| (0..d).map(|b| c[a * d + b] * w[b]).sum()).collect();
+        let norm = n.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if norm < 1e-12 {
+            break;
+        }
+        n.iter_mut().for_each(|v| *v /= norm);
+        let delta: f64 = n.iter().zip(&w).map(|(a, b)| (a - b).abs()).sum();
+        w = n;
+        if delta < 1e-10 {
+            break;
+        }
+    }
+    (0..t).map(|i| (0..d).map(|k| x[i * d + k] * w[k]).sum()).collect()
+}
+
+fn percentile(v: &[f64], q: f64) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(|a, b| a.total_cmp(b));
+    s[((s.len() - 1) as f64 * q).round() as usize]
+}
+
+/// Prominent local maxima of `sig`, merged within `min_gap` frames (the higher one kept).
+fn peaks(sig: &[f64], period: usize, prominence: f64, min_gap: usize) -> Vec<usize> {
+    let amp = percentile(sig, 0.9) - percentile(sig, 0.1);
+    let mut idx: Vec<usize> = Vec::new();
+    if amp <= 1e-9 || sig.len() < 3 {
+        return idx;
+    }
+    for t in 1..sig.len() - 1 {
+        if sig[t] >= sig[t - 1] && sig[t] > sig[t + 1] {
+            let lo = sig[t.saturating_sub(period)..(t + period + 1).min(sig.len())].iter().cloned().fold(f64::INFINITY, f64::min);
+            if sig[t] - lo > prominence * amp {
+                match idx.last_mut() {
+                    Some(last) if t - *last < min_gap => {
+                        if sig[t] > sig[*last] {
+                            *last = t;
+                        }
+                    }
+                    _ => idx.push(t),
+                }
+            }
+        }
+    }
+    idx
+}
+
+/// Peak count of frames [a, b) of a prepared sequence; `None` for a stretch too short to have a
+/// period (under 16 frames) or without one.
+pub fn peak_count(seq: &Sequence, a: usize, b: usize, p: &RefineParams) -> Option<PeakCount> {
+    let b = b.min(seq.num_frames());
+    if b < a + 16 {
+        return None;
+    }
+    let d = seq.num_joints() * 2;
+    let frames: Vec<f32> = (a..b).flat_map(|t| seq.frame(t).iter().flat_map(|q| [q[0] as f32, q[1] as f32])).collect();
+    let x = smooth_centre(&frames, d, p.sigma);
+    let (period, periodicity) = crate::periodicity_period(&x, d, 8)?;
+    let pc = first_component(&x, d);
+    let gap = ((p.merge * period as f64) as usize).max(2);
+    let up = peaks(&pc, period, p.prominence, gap);
+    let neg: Vec<f64> = pc.iter().map(|v| -v).collect();
+    let down = peaks(&neg, period, p.prominence, gap);
+    // n repetitions from rest to rest show n extrema of one sign (the far pose) and n + 1 of the
+    // other (the rest pose): the count is the smaller number; the repetitions run between
+    // consecutive rest extrema when the other sign has exactly one more, else around the far ones.
+    let (few, many) = if up.len() <= down.len() { (up, down) } else { (down, up) };
+    let count = few.len();
+    let (extrema, bounded) = if many.len() == count + 1 && count > 0 { (many, true) } else { (few, false) };
+    Some(PeakCount { count, extrema, bounded, period, periodicity })
+}
+
+/// Repetition spans (relative frames): between consecutive bounding extrema, or around inner
+/// extrema (midpoints between consecutive ones, the ends extended by half the median spacing),
+/// clamped to [0, len).
+fn spans(pc: &PeakCount, len: usize) -> Vec<(usize, usize)> {
+    if pc.bounded {
+        return pc.extrema.windows(2).map(|w| (w[0], w[1].min(len))).filter(|w| w.1 > w.0).collect();
+    }
+    spans_from_extrema(&pc.extrema, len)
+}
+
+fn spans_from_extrema(ext: &[usize], len: usize) -> Vec<(usize, usize)> {
+    if ext.is_empty() {
+        return Vec::new();
+    }
+    let mut gaps: Vec<usize> = ext.windows(2).map(|w| w[1] - w[0]).collect();
+    gaps.sort_unstable();
+    let half = gaps.get(gaps.len() / 2).map_or(len / 2, |g| g / 2);
+    let mut cuts = vec![ext[0].saturating_sub(half)];
+    for w in ext.windows(2) {
+        cuts.push((w[0] + w[1]) / 2);
+    }
+    cuts.push((ext[ext.len() - 1] + half).min(len));
+    for k in 1..cuts.len() {
+        if cuts[k] <= cuts[k - 1] {
+            cuts[k] = cuts[k - 1] + 1;
+        }
+    }
+    cuts.windows(2).map(|w| (w[0], w[1])).collect()
+}
+
+/// Applies the refinement to a CTC description of `seq` (the prepared sequence the units came
+/// from; `units` are its units, used only when the network emitted nothing).
+pub fn refine_counts(
+    model: &Model,
+    units: &[crate::features::Unit],
+    seq: &Sequence,
+    desc: Description,
+    p: &RefineParams,
+) -> Result<Description, DescribeError> {
+    let t_n = seq.num_frames();
+    if desc.program.is_empty() {
+        let Some(pc) = peak_count(seq, 0, t_n, p) else { return Ok(desc) };
+        if pc.count < p.min_count || pc.periodicity < p.min_periodicity || units.is_empty() {
+            return Ok(desc);
+        }
+        let f = model_features(model, units)?;
+        let (z, t, v) = model.logits(&f)?;
+        let lp = crate::ctc::log_softmax(&z, t, v);
+        let mut mass = vec![0.0f64; v];
+        for row in lp.chunks(v) {
+            for (c, x) in row.iter().enumerate().skip(1) {
+                mass[c] += x.exp();
+            }
+        }
+        let Some((best, m)) = mass.iter().enumerate().skip(1).max_by(|a, b| a.1.total_cmp(b.1)) else { return Ok(desc) };
+        let concept = model.config.concepts.get(best - 1).cloned().unwrap_or_default();
+        let score = m / t.max(1) as f64;
+        let reps: Vec<Repetition> =
+            spans(&pc, t_n).into_iter().map(|(s, e)| Repetition { start_frame: s, end_frame: e, score }).collect();
+        if reps.is_empty() {
+            return Ok(desc);
+        }
+        let block = Block { concept, count: reps.len(), start_frame: reps[0].start_frame, end_frame: reps[reps.len() - 1].end_frame, repetitions: reps };
+        return Ok(Description { program: vec![block], ..desc });
+    }
+    let n = desc.program.len();
+    let mut out = Vec::with_capacity(n);
+    for i in 0..n {
+        let b = &desc.program[i];
+        let lo_n = if i == 0 { 0 } else { (desc.program[i - 1].end_frame + b.start_frame) / 2 };
+        let hi_n = if i + 1 == n { t_n } else { (b.end_frame + desc.program[i + 1].start_frame) / 2 };
+        let ext = (p.extend * (b.end_frame - b.start_frame) as f64 / b.count.max(1) as f64).min(t_n as f64) as usize;
+        let (lo, hi) = (b.start_frame.saturating_sub(ext).max(lo_n), (b.end_frame + ext).min(hi_n));
+        let pc = peak_count(seq, lo, hi, p);
+        match pc {
+            Some(pc) if pc.count >= p.min_count && pc.count as f64 >= p.factor * b.count as f64 => {
+                let score = b.repetitions.iter().map(|r| r.score).sum::<f64>() / b.repetitions.len().max(1) as f64;
+                let reps: Vec<Repetition> = spans(&pc, hi - lo)
+                    .into_iter()
+                    .map(|(s, e)| Repetition { start_frame: lo + s, end_frame: lo + e, score })
+                    .collect();
+                if reps.is_empty() {
+                    out.push(b.clone());
+                    continue;
+                }
+                out.push(Block {
+                    concept: b.concept.clone(),
+                    count: reps.len(),
+                    start_frame: reps[0].start_frame,
+                    end_frame: reps[reps.len() - 1].end_frame,
+                    repetitions: reps,
+                });
+            }
+            _ => out.push(b.clone()),
+        }
+    }
+    Ok(Description { program: out, ..desc })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pmc_motion::{CoordSpace, Layout};
+
+    fn sine_seq(t_n: usize, period: f64, amp: f64) -> Sequence {
+        let j = Layout::Common13.num_joints();
+        let mut xy = Vec::new();
+        for t in 0..t_n {
+            let s = (t as f64 * std::f64::consts::TAU / period).sin();
+            for k in 0..j {
+                xy.push([200.0 + 10.0 * k as f64, 100.0 + 20.0 * k as f64 + amp * s * (k % 3) as f64]);
+            }
+        }
+        Sequence::from_positions(Layout::Common13, xy, CoordSpace::Canonical).unwrap()
+    }
+
+    #[test]
+    fn peaks_count_a_periodic_signal() {
+        let s = sine_seq(600, 60.0, 30.0);
+        let pc = peak_count(&s, 0, 600, &RefineParams::default()).unwrap();
+        assert_eq!(pc.count, 10);
+        assert!((pc.period as i64 - 60).abs() <= 2, "period {}", pc.period);
+        let spans = spans(&pc, 600);
+        assert_eq!(spans.len(), pc.count);
+        assert!(spans.windows(2).all(|w| w[0].1 == w[1].0));
+    }
+
+    fn tiny_model() -> Model {
+        use crate::features::{FeatureNorm, DIM};
+        use crate::model::{Context, InputKind, ModelConfig};
+        let norm = FeatureNorm { mean: vec![0.0; DIM], std: vec![1.0; DIM] };
+        let cfg = ModelConfig::new(vec!["a".into(), "b".into()], 3, 8, Context::Conv, InputKind::Primitives, norm)
+            .with_extract(&pmc_primitives::ExtractParams::default());
+        Model::init(cfg, 0).unwrap()
+    }
+
+    fn block(concept: &str, spans: &[(usize, usize)]) -> Block {
+        Block {
+            concept: concept.into(),
+            count: spans.len(),
+            start_frame: spans[0].0,
+            end_frame: spans[spans.len() - 1].1,
+            repetitions: spans.iter().map(|&(s, e)| Repetition { start_frame: s, end_frame: e, score: 0.5 }).collect(),
+        }
+    }
+
+    #[test]
+    fn an_under_detected_block_takes_the_peak_count_and_a_right_one_stays() {
+        // 10 cycles of 60 frames; the network found 2 repetitions spread over the whole stretch.
+        let s = sine_seq(600, 60.0, 30.0);
+        let m = tiny_model();
+        let p = RefineParams::default();
+        let d = Description { name: "t".into(), num_frames: 600, program: vec![block("a", &[(0, 300), (300, 600)])] };
+        let r = refine_counts(&m, &[], &s, d, &p).unwrap();
+        assert_eq!(r.program.len(), 1);
+        let b = &r.program[0];
+        assert_eq!(b.concept, "a");
+        assert!((9..=10).contains(&b.count), "count {}", b.count);
+        assert_eq!(b.count, b.repetitions.len());
+        assert!(b.repetitions.windows(2).all(|w| w[0].end_frame <= w[1].start_frame && w[0].start_frame < w[0].end_frame));
+        assert!(b.repetitions.iter().all(|x| x.score == 0.5));
+        // A block whose count is within a factor 2 of the peaks is left exactly as it was.
+        let spans: Vec<(usize, usize)> = (0..6).map(|i| (i * 100, i * 100 + 100)).collect();
+        let d = Description { name: "t".into(), num_frames: 600, program: vec![block("a", &spans)] };
+        let r = refine_counts(&m, &[], &s, d.clone(), &p).unwrap();
+        assert_eq!(r, d);
+        // Still motion: nothing to refine, nothing created.
+        let still = sine_seq(600, 60.0, 0.0);
+        let empty = Description { name: "t".into(), num_frames: 600, program: vec![] };
+        assert_eq!(refine_counts(&m, &[], &still, empty.clone(), &p).unwrap(), empty);
+    }
+
+    #[test]
+    fn too_short_or_still_gives_none() {
+        let s = sine_seq(10, 60.0, 30.0);
+        assert!(peak_count(&s, 0, 10, &RefineParams::default()).is_none());
+        let still = sine_seq(300, 60.0, 0.0);
+        assert!(peak_count(&still, 0, 300, &RefineParams::default()).map_or(true, |p| p.count == 0));
+    }
+}
