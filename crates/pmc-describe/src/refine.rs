@@ -53,11 +53,18 @@ pub struct RefineParams {
     /// How far a block's territory reaches beyond its own span, in mean repetition lengths of
     /// the block (never past the midpoint of the gap to a neighbouring block).
     pub extend: f64,
+    /// Blocks of fewer repetitions than this, next to another block, are absorbed into a
+    /// neighbour before the peak check (0 or 1 = off, the default: at 2 the 5-fold CV measured
+    /// single videos a little better, MAE 0.389 / OBO 0.384 / exercise accuracy 0.726 against
+    /// 0.393 / 0.356 / 0.712, the mixes a little worse, NormED 0.542 against 0.526, and it would
+    /// swallow a real single repetition between two sets).
+    #[serde(default)]
+    pub min_block: usize,
 }
 
 impl Default for RefineParams {
     fn default() -> Self {
-        RefineParams { factor: 2.0, min_count: 2, prominence: 0.4, merge: 0.5, sigma: 2.0, min_periodicity: 0.3, extend: 1.0 }
+        RefineParams { factor: 2.0, min_count: 2, prominence: 0.4, merge: 0.5, sigma: 2.0, min_periodicity: 0.3, extend: 1.0, min_block: 0 }
     }
 }
 
@@ -256,6 +263,7 @@ pub fn refine_counts(
         let block = Block { concept, count: reps.len(), start_frame: reps[0].start_frame, end_frame: reps[reps.len() - 1].end_frame, repetitions: reps };
         return Ok(Description { program: vec![block], ..desc });
     }
+    let desc = Description { program: absorb_short_blocks(desc.program, p.min_block), ..desc };
     let n = desc.program.len();
     let mut out = Vec::with_capacity(n);
     for i in 0..n {
@@ -288,6 +296,44 @@ pub fn refine_counts(
         }
     }
     Ok(Description { program: out, ..desc })
+}
+
+/// Absorbs every block of fewer than `min_reps` repetitions that has a neighbouring block: its
+/// repetitions take the concept of the neighbour (the one on both sides when they agree, else the
+/// one with more repetitions, the earlier on a tie) and adjacent blocks of one concept merge. A
+/// program of one block is left as it is.
+pub fn absorb_short_blocks(mut program: Vec<Block>, min_reps: usize) -> Vec<Block> {
+    loop {
+        if program.len() < 2 {
+            return program;
+        }
+        let Some(i) = (0..program.len()).filter(|&i| program[i].count < min_reps).min_by_key(|&i| (program[i].count, i)) else {
+            return program;
+        };
+        let prev = i.checked_sub(1).map(|k| &program[k]);
+        let next = program.get(i + 1);
+        let target = match (prev, next) {
+            (Some(a), Some(b)) if a.concept == b.concept => a.concept.clone(),
+            (Some(a), Some(b)) => if b.count > a.count { b.concept.clone() } else { a.concept.clone() },
+            (Some(a), None) => a.concept.clone(),
+            (None, Some(b)) => b.concept.clone(),
+            (None, None) => return program,
+        };
+        program[i].concept = target;
+        // Merge runs of adjacent blocks of the same concept.
+        let mut merged: Vec<Block> = Vec::with_capacity(program.len());
+        for b in program {
+            match merged.last_mut() {
+                Some(m) if m.concept == b.concept => {
+                    m.repetitions.extend(b.repetitions);
+                    m.count = m.repetitions.len();
+                    m.end_frame = b.end_frame.max(m.end_frame);
+                }
+                _ => merged.push(b),
+            }
+        }
+        program = merged;
+    }
 }
 
 #[cfg(test)]
@@ -361,6 +407,30 @@ mod tests {
         let still = sine_seq(600, 60.0, 0.0);
         let empty = Description { name: "t".into(), num_frames: 600, program: vec![] };
         assert_eq!(refine_counts(&m, &[], &still, empty.clone(), &p).unwrap(), empty);
+    }
+
+    #[test]
+    fn short_blocks_are_absorbed_into_their_neighbours() {
+        let prog = vec![
+            block("a", &[(0, 10), (10, 20), (20, 30)]),
+            block("b", &[(30, 40)]),
+            block("a", &[(40, 50), (50, 60)]),
+            block("c", &[(60, 70), (70, 80), (80, 90), (90, 100)]),
+            block("b", &[(100, 110)]),
+        ];
+        let out = absorb_short_blocks(prog, 2);
+        let summary: Vec<(String, usize, usize, usize)> = out.iter().map(|b| (b.concept.clone(), b.count, b.start_frame, b.end_frame)).collect();
+        assert_eq!(summary, vec![("a".into(), 6, 0, 60), ("c".into(), 5, 60, 110)]);
+        assert!(out.iter().all(|b| b.count == b.repetitions.len()));
+        // One block alone stays, whatever its count; min 0 or 1 changes nothing.
+        let one = vec![block("b", &[(0, 10)])];
+        assert_eq!(absorb_short_blocks(one.clone(), 2), one);
+        let two = vec![block("a", &[(0, 10)]), block("b", &[(10, 20)])];
+        assert_eq!(absorb_short_blocks(two.clone(), 1), two);
+        // Two single-repetition blocks: the first takes its only neighbour's concept.
+        let out = absorb_short_blocks(two, 2);
+        assert_eq!(out.len(), 1);
+        assert_eq!((out[0].concept.as_str(), out[0].count), ("b", 2));
     }
 
     #[test]
