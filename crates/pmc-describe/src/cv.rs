@@ -41,6 +41,8 @@ pub struct CvOptions {
 pub struct Acc {
     // per video: (gt type, gt count, pred exercise, pred count, transcript exactly right)
     videos: Vec<(String, usize, String, usize, bool)>,
+    // per video: its name (the network variants only)
+    names: Vec<String>,
     dets: Vec<Detection>,
     gts: Vec<Detection>,
     // mixes: (gt tokens, pred tokens)
@@ -75,6 +77,7 @@ fn eval_model(model: &Model, held: &[Video], mixes: &[(Sequence, Labels)], acc: 
         let id = acc.videos.len();
         let exact = toks == v.labels.cycle_types;
         acc.videos.push((v.labels.exercise.clone(), v.labels.count, majority(&toks).unwrap_or_default(), toks.len(), exact));
+        acc.names.push(v.seq.source.name.clone());
         for b in &d.program {
             for r in &b.repetitions {
                 acc.dets.push(Detection { seq: id, span: (r.start_frame, r.end_frame), concept: b.concept.clone(), score: r.score });
@@ -130,7 +133,8 @@ fn summarise(acc: &Acc) -> serde_json::Value {
     let per_video: Vec<serde_json::Value> = acc
         .videos
         .iter()
-        .map(|x| serde_json::json!({"exercise": x.0, "count": x.1, "pred_exercise": x.2, "pred_count": x.3}))
+        .enumerate()
+        .map(|(i, x)| serde_json::json!({"name": acc.names.get(i), "exercise": x.0, "count": x.1, "pred_exercise": x.2, "pred_count": x.3}))
         .collect();
     let mut out = serde_json::json!({"overall": counting(&acc.videos), "per_concept": per,
         "localisation_videos": ap(&acc.dets, &acc.gts), "per_video": per_video});
