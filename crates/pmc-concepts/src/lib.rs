@@ -26,13 +26,15 @@
 //! ```
 
 pub mod describe;
+pub mod display;
 pub mod edit;
 pub mod library;
 pub mod program;
+pub mod roundtrip;
 pub mod synth;
 
 pub use edit::{EditOp, Timeline};
-pub use library::{ConceptLibrary, ConceptModel, ConceptReport, LearnParams, Occurrence};
+pub use library::{ConceptLibrary, ConceptModel, ConceptReport, Fallback, LearnParams, Occurrence};
 pub use program::{BlockSpec, Program};
 pub use synth::{max_frame_step, synthesize, SynthOptions, Synthesis};
 

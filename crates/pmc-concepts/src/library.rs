@@ -9,7 +9,7 @@
 
 use crate::{dist, Error, Result};
 use pmc_motion::Layout;
-use pmc_primitives::{ConcreteProgram, Primitive};
+use pmc_primitives::{ConcreteProgram, CubicBezier, Primitive};
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
@@ -94,12 +94,21 @@ pub struct ConceptReport {
     pub references: usize,
     /// Kept after similarity filtering (min distance to another reference <= F).
     pub after_similarity: usize,
+    /// Length-filtered occurrences whose min distance to another reference is <= F.
+    #[serde(default)]
+    pub within_threshold: usize,
     /// Median over the length-filtered occurrences of the min distance to a reference.
     pub median_min_distance: Option<f64>,
     /// When fewer than `min_kept` occurrences passed F: the min distance of the last of the
     /// `min_kept` nearest ones, which were kept instead.
     #[serde(default)]
     pub relaxed_threshold: Option<f64>,
+    /// Amplitude kept by averaging: the extent (mean over joints of the largest distance of a
+    /// curve sample point from the repetition's start point) of the mean repetition, divided by
+    /// the mean extent of the kept occurrences. Near 1: averaging kept the full movement; well
+    /// below 1: the occurrences were out of phase and the mean flattens them.
+    #[serde(default)]
+    pub amplitude_ratio: Option<f64>,
 }
 
 /// The model of one concept.
@@ -132,15 +141,32 @@ impl ConceptModel {
 pub struct LearnParams {
     /// Similarity threshold F (canonical units).
     pub similarity_threshold: f64,
-    /// When fewer than this many occurrences pass F, the `min_kept` nearest to a reference are
-    /// kept instead (and the report says so); 0 or 1 = plain filtering. A concept left with no
-    /// occurrence is excluded from the library.
+    /// When fewer than this many occurrences pass F, the fallback ([`Fallback`]) keeps up to
+    /// `min_kept` instead (and the report says so); 0 or 1 = plain filtering. A concept left with
+    /// no occurrence is excluded from the library. This is a departure from the supplementary
+    /// (which keeps only those within F): on RepCount almost no repetition is within F = 8 of
+    /// another (crates/pmc-concepts/README.md).
     pub min_kept: usize,
+    /// Which `min_kept` occurrences the fallback keeps.
+    #[serde(default)]
+    pub fallback: Fallback,
+}
+
+/// The similarity filter's fallback when fewer than `min_kept` occurrences pass F.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fallback {
+    /// The `min_kept` occurrences nearest to any reference.
+    #[default]
+    Nearest,
+    /// The medoid of the length-filtered occurrences (least summed 4-point distance to the others)
+    /// and the occurrences nearest to it: `min_kept` in all, at most the closer half.
+    Medoid,
 }
 
 impl Default for LearnParams {
     fn default() -> LearnParams {
-        LearnParams { similarity_threshold: 8.0, min_kept: 5 }
+        LearnParams { similarity_threshold: 8.0, min_kept: 20, fallback: Fallback::Medoid }
     }
 }
 
@@ -227,6 +253,52 @@ pub fn occurrence_distance(a: &[Primitive], b: &[Primitive]) -> Option<f64> {
         }
     }
     (n > 0).then(|| s / n as f64)
+}
+
+/// Extent of a repetition given as primitives: mean over joints of the largest distance of a curve
+/// sample point (u = 0, 1/3, 2/3, 1) from the joint's start point.
+pub fn extent(prims: &[Primitive]) -> f64 {
+    let Some(first) = prims.first() else { return 0.0 };
+    let j = first.curves.len();
+    if j == 0 {
+        return 0.0;
+    }
+    let mut s = 0.0;
+    for jj in 0..j {
+        let o = first.curves[jj].points[0];
+        let m = prims
+            .iter()
+            .filter_map(|p| p.curves.get(jj))
+            .flat_map(|c| c.sample_points())
+            .map(|q| dist(q, o))
+            .fold(0.0, f64::max);
+        s += m;
+    }
+    s / j as f64
+}
+
+/// The mean repetition of a concept model: its mean relative primitives chained from its mean
+/// start pose.
+pub fn mean_repetition(c: &ConceptModel) -> Vec<Primitive> {
+    let mut cur = c.mean_start();
+    let j = cur.len();
+    let mut frame = 0usize;
+    let mut out = Vec::with_capacity(c.primitives.len());
+    for g in &c.primitives {
+        let m = &g.mean;
+        let curves: Vec<CubicBezier> = (0..j)
+            .map(|jj| {
+                let o = cur[jj];
+                let b = &m[jj * 6..jj * 6 + 6];
+                CubicBezier::new([o, [o[0] + b[0], o[1] + b[1]], [o[0] + b[2], o[1] + b[3]], [o[0] + b[4], o[1] + b[5]]])
+            })
+            .collect();
+        cur = curves.iter().map(|c| c.points[3]).collect();
+        let d = m[6 * j].round().max(1.0) as usize;
+        out.push(Primitive { start_frame: frame, end_frame: frame + d, curves });
+        frame += d;
+    }
+    out
 }
 
 /// The parameter vector of a primitive relative to its start point (6J + 1 numbers).
@@ -317,8 +389,36 @@ impl ConceptLibrary {
             // An occurrence with no other reference to compare with (infinite distance) is kept.
             let pass = |m: f64| !m.is_finite() || m <= params.similarity_threshold;
             let n_pass = scored.iter().filter(|x| pass(x.0)).count();
+            rep.within_threshold = n_pass;
             let kept: Vec<&Occurrence> = if n_pass >= params.min_kept || scored.len() <= n_pass {
                 scored.into_iter().filter(|x| pass(x.0)).map(|x| x.1).collect()
+            } else if params.fallback == Fallback::Medoid {
+                // The medoid (least summed distance to the others) and its nearest neighbours: one
+                // coherent group (one camera view, one style), so per-index means stay in phase.
+                let occ: Vec<&Occurrence> = scored.iter().map(|x| x.1).collect();
+                let n = occ.len();
+                let mut dm = vec![0.0; n * n];
+                for a in 0..n {
+                    for b in a + 1..n {
+                        let d = occurrence_distance(&occ[a].primitives, &occ[b].primitives).unwrap_or(f64::INFINITY);
+                        dm[a * n + b] = d;
+                        dm[b * n + a] = d;
+                    }
+                }
+                let medoid = (0..n)
+                    .min_by(|&a, &b| {
+                        let sa: f64 = dm[a * n..(a + 1) * n].iter().sum();
+                        let sb: f64 = dm[b * n..(b + 1) * n].iter().sum();
+                        sa.total_cmp(&sb)
+                    })
+                    .unwrap_or(0);
+                let mut order: Vec<usize> = (0..n).collect();
+                order.sort_by(|&a, &b| dm[medoid * n + a].total_cmp(&dm[medoid * n + b]));
+                // At most the closer half of them: with few occurrences, keeping them all would
+                // not filter at all.
+                let k = params.min_kept.min(n.div_ceil(2)).max(1);
+                rep.relaxed_threshold = Some(dm[medoid * n + order[k - 1]]);
+                order.into_iter().take(k).map(|i| occ[i]).collect()
             } else {
                 scored.sort_by(|a, b| a.0.total_cmp(&b.0));
                 let n = params.min_kept.min(scored.len());
@@ -338,7 +438,10 @@ impl ConceptLibrary {
                 let samples: Vec<Vec<f64>> = kept.iter().map(|o| relative_params(&o.primitives[l])).collect();
                 prims.push(Gaussian::fit(&samples).ok_or_else(|| Error::Learn(format!("{name}: primitive {l}")))?);
             }
-            concepts.push(ConceptModel { name: name.clone(), length: l_star, start_pose, primitives: prims, report: rep });
+            let mut model = ConceptModel { name: name.clone(), length: l_star, start_pose, primitives: prims, report: rep };
+            let occ_ext = kept.iter().map(|o| extent(&o.primitives)).sum::<f64>() / kept.len() as f64;
+            model.report.amplitude_ratio = (occ_ext > 1e-9).then(|| extent(&mean_repetition(&model)) / occ_ext);
+            concepts.push(model);
         }
         if concepts.is_empty() {
             return Err(Error::Learn("no concept has any occurrence left after filtering".into()));
@@ -354,6 +457,49 @@ impl ConceptLibrary {
         };
         lib.validate()?;
         Ok(lib)
+    }
+
+    /// The left-right mirror of the library (x -> 512 - x on the canonical canvas, every left
+    /// joint swapped with its right twin): what a library learnt from right-facing occurrences
+    /// becomes for a left-facing sequence (editing keeps the input's facing).
+    pub fn mirrored(&self) -> ConceptLibrary {
+        let names = self.layout.joint_names();
+        let twin: Vec<usize> = names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| {
+                let other = if let Some(r) = n.strip_prefix("left_") {
+                    format!("right_{r}")
+                } else if let Some(r) = n.strip_prefix("right_") {
+                    format!("left_{r}")
+                } else {
+                    n.to_string()
+                };
+                self.layout.joint_index(&other).unwrap_or(i)
+            })
+            .collect();
+        let j = twin.len();
+        let mut out = self.clone();
+        for c in &mut out.concepts {
+            let flip = |g: &Gaussian, per: usize, x_abs: bool| -> Gaussian {
+                let mut m = g.clone();
+                for jj in 0..j {
+                    let src = twin[jj];
+                    for k in 0..per {
+                        let (a, b) = (jj * per + k, src * per + k);
+                        m.mean[a] = g.mean[b];
+                        m.var[a] = g.var[b];
+                        if k % 2 == 0 {
+                            m.mean[a] = if x_abs { 512.0 - g.mean[b] } else { -g.mean[b] };
+                        }
+                    }
+                }
+                m
+            };
+            c.start_pose = flip(&c.start_pose, 2, true);
+            c.primitives = c.primitives.iter().map(|g| flip(g, 6, false)).collect();
+        }
+        out
     }
 
     /// Concept names, in library order.
@@ -427,27 +573,33 @@ impl ConceptLibrary {
     /// A per-concept table: found / after length / after similarity / l*_c.
     pub fn report_table(&self) -> String {
         let mut s = format!(
-            "{:<16} {:>6} {:>9} {:>6} {:>9} {:>5} {:>9}  source / note (F = {})\n",
-            "concept", "found", "len-kept", "refs", "sim-kept", "l*_c", "med-dist", self.params.similarity_threshold
+            "{:<16} {:>6} {:>9} {:>6} {:>9} {:>9} {:>5} {:>9} {:>5}  source / note (F = {})\n",
+            "concept", "found", "len-kept", "refs", "within-F", "sim-kept", "l*_c", "med-dist", "amp", self.params.similarity_threshold
         );
         let rows = self.concepts.iter().map(|c| (&c.report, true)).chain(self.excluded.iter().map(|r| (r, false)));
         for (r, included) in rows {
             let mut note = r.source.clone();
             if let Some(t) = r.relaxed_threshold {
-                note.push_str(&format!("; fewer than {} within F: kept the nearest (up to {t:.1})", self.params.min_kept));
+                let how = match self.params.fallback {
+                    Fallback::Nearest => "the nearest to a reference",
+                    Fallback::Medoid => "the medoid and its nearest",
+                };
+                note.push_str(&format!("; fewer than {} within F: kept {how} (up to {t:.1})", self.params.min_kept));
             }
             if !included {
                 note.push_str("; EXCLUDED (nothing left)");
             }
             s.push_str(&format!(
-                "{:<16} {:>6} {:>9} {:>6} {:>9} {:>5} {:>9}  {}\n",
+                "{:<16} {:>6} {:>9} {:>6} {:>9} {:>9} {:>5} {:>9} {:>5}  {}\n",
                 r.name,
                 r.found,
                 r.after_length,
                 r.references,
+                r.within_threshold,
                 r.after_similarity,
                 r.length,
                 r.median_min_distance.map(|d| format!("{d:.1}")).unwrap_or_else(|| "-".into()),
+                r.amplitude_ratio.map(|d| format!("{d:.2}")).unwrap_or_else(|| "-".into()),
                 note
             ));
         }
@@ -458,7 +610,6 @@ impl ConceptLibrary {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use pmc_primitives::CubicBezier;
 
     fn prim(a: usize, b: usize, dx: f64, j: usize) -> Primitive {
         Primitive {
@@ -509,11 +660,19 @@ mod tests {
         assert_eq!(back, lib);
         assert!(lib.get("nope").unwrap_err().to_string().contains("known: c"));
         // With min_kept 3 the nearest three are kept and the report says how far the last was.
-        let p = LearnParams { min_kept: 3, ..LearnParams::default() };
+        let p = LearnParams { min_kept: 3, fallback: Fallback::Nearest, ..LearnParams::default() };
         let lib = ConceptLibrary::learn(&occ, &occ, Layout::Common13, 30.0, &p, "t").unwrap();
         let r = &lib.get("c").unwrap().report;
         assert_eq!(r.after_similarity, 3);
         assert!(r.relaxed_threshold.unwrap() > 8.0);
+        // The medoid fallback keeps the medoid and its nearest, at most the closer half: the
+        // outlier (dx = 100) is left out even though min_kept asks for 3.
+        let p = LearnParams { min_kept: 3, fallback: Fallback::Medoid, ..LearnParams::default() };
+        let lib = ConceptLibrary::learn(&occ, &occ, Layout::Common13, 30.0, &p, "t").unwrap();
+        let c = lib.get("c").unwrap();
+        assert_eq!((c.report.within_threshold, c.report.after_similarity), (2, 2));
+        assert!((c.primitives[0].mean[4] - 1.5).abs() < 1e-12);
+        assert!(c.report.amplitude_ratio.unwrap() > 0.99);
     }
 
     #[test]

@@ -32,11 +32,14 @@ pub struct SynthOptions {
     /// Largest joint step per frame a sampled or blend primitive may have (durations are stretched
     /// to respect it).
     pub max_step: f64,
+    /// Frames the first pose is held before the first repetition and the last pose after the last
+    /// one (real recordings start and end at rest; 0 = none).
+    pub hold: usize,
 }
 
 impl Default for SynthOptions {
     fn default() -> SynthOptions {
-        SynthOptions { cov_f: 0.01, seed: 0, fps: 30.0, timing: None, blend_threshold: 12.0, max_step: 30.0 }
+        SynthOptions { cov_f: 0.01, seed: 0, fps: 30.0, timing: None, blend_threshold: 12.0, max_step: 30.0, hold: HOLD_FRAMES }
     }
 }
 
@@ -59,6 +62,12 @@ impl SynthOptions {
         Ok(())
     }
 }
+
+/// Peak joint speed of a blend as a fraction of `max_step` (smoothstep peaks at 1.5 x its mean).
+const BLEND_SPEED: f64 = 0.5;
+
+/// Default of [`SynthOptions::hold`].
+pub const HOLD_FRAMES: usize = 0;
 
 /// One synthesised (or kept) repetition of the output.
 #[derive(Clone, Debug, PartialEq)]
@@ -131,10 +140,33 @@ impl Builder {
         self.frame += dur;
     }
 
-    /// The smallest duration at which these curves stay under `max_step` per frame.
+    /// The smallest duration at which these curves, sampled at frames u = t / d (t = 0..=d), move
+    /// no joint more than `max_step` between consecutive frames. The control-polygon speed bound
+    /// gives a duration that always works; the exact frame steps usually allow a shorter one.
     pub fn min_duration(&self, curves: &[CubicBezier]) -> usize {
         let v = curves.iter().map(curve_speed_bound).fold(0.0, f64::max);
-        ((v / self.max_step).ceil() as usize).max(1)
+        let hi = ((v / self.max_step).ceil() as usize).max(1);
+        let step_at = |d: usize| -> f64 {
+            let mut m: f64 = 0.0;
+            for c in curves {
+                let mut prev = c.eval(0.0);
+                for t in 1..=d {
+                    let q = c.eval(t as f64 / d as f64);
+                    m = m.max(dist(prev, q));
+                    prev = q;
+                }
+            }
+            m
+        };
+        let mut d = 1usize;
+        while d < hi {
+            let s = step_at(d);
+            if s <= self.max_step {
+                return d;
+            }
+            d = (d + 1).max((d as f64 * s / self.max_step).ceil() as usize).min(hi);
+        }
+        hi
     }
 
     /// Eases from the current pose to `target` when they are further apart than the blend
@@ -147,7 +179,7 @@ impl Builder {
         }
         let curves: Vec<CubicBezier> = cur.iter().zip(target).map(|(a, b)| CubicBezier::new([*a, *a, *b, *b])).collect();
         // Smoothstep peaks at 1.5 x the mean speed; keep it under half the step limit.
-        let dur = ((1.5 * gap / (0.5 * self.max_step)).ceil() as usize).max(4);
+        let dur = ((1.5 * gap / (BLEND_SPEED * self.max_step)).ceil() as usize).max(4);
         self.push(curves, dur);
         true
     }
@@ -291,6 +323,9 @@ pub fn synthesize(lib: &ConceptLibrary, program: &Program, opts: &SynthOptions) 
     for (bi, block) in program.blocks.iter().enumerate() {
         let c = lib.get(&block.concept)?;
         let start = sample_pose(c, opts.cov_f, &mut rng);
+        if bi == 0 && opts.hold > 0 {
+            b.push(start.iter().map(|&p| CubicBezier::constant(p)).collect(), opts.hold);
+        }
         b.blend_to(&start, false);
         for _ in 0..block.count {
             let rel = sample_relative(c, j, opts.cov_f, time_scale, &mut rng);
@@ -307,6 +342,11 @@ pub fn synthesize(lib: &ConceptLibrary, program: &Program, opts: &SynthOptions) 
                 real: false,
             });
             k += 1;
+        }
+    }
+    if opts.hold > 0 {
+        if let Some(end) = b.pose() {
+            b.push(end.iter().map(|&p| CubicBezier::constant(p)).collect(), opts.hold);
         }
     }
     let name = program.to_string();

@@ -1,9 +1,9 @@
 //! Synthesis and editing on a library learnt from simulated exercise data (exact labels), and, when
 //! `../shared/data` is present, on the real RepCount sequences.
 
-use pmc_concepts::describe::{description_from_labels, learn_from_dataset, prepare, primitives};
+use pmc_concepts::describe::{description_from_labels, learn_with, prepare, primitives, LearnOptions};
 use pmc_concepts::edit::{parse_ops, EditOp, Item, Timeline};
-use pmc_concepts::{max_frame_step, synthesize, ConceptLibrary, LearnParams, Program, SynthOptions};
+use pmc_concepts::{max_frame_step, synthesize, ConceptLibrary, Program, SynthOptions};
 use pmc_motion::{Dataset, Labels, Sequence};
 use pmc_primitives::ConcreteProgram;
 use std::path::PathBuf;
@@ -25,7 +25,7 @@ fn sim_data() -> &'static Dataset {
 
 fn sim_lib() -> &'static ConceptLibrary {
     static L: OnceLock<ConceptLibrary> = OnceLock::new();
-    L.get_or_init(|| learn_from_dataset(sim_data(), None, &LearnParams::default(), 30.0, "test").expect("learn").0)
+    L.get_or_init(|| learn_with(sim_data(), None, &LearnOptions::default(), "test").expect("learn").0)
 }
 
 fn opts(seed: u64) -> SynthOptions {
@@ -232,7 +232,7 @@ fn shared_data() -> Option<PathBuf> {
 fn repcount_library_synthesises_continuous_motion() {
     let Some(dir) = shared_data() else { return };
     let ds = pmc_io::read_repcount(&dir).unwrap();
-    let (lib, log) = learn_from_dataset(&ds, None, &LearnParams::default(), 30.0, "test").unwrap();
+    let (lib, log) = learn_with(&ds, None, &LearnOptions::default(), "test").unwrap();
     println!("{} sequences, {} annotated occurrences\n{}", log.sequences, log.annotated, lib.report_table());
     assert_eq!(lib.concepts.len(), 8, "{}", lib.report_table());
     for c in &lib.concepts {

@@ -6,7 +6,7 @@ use super::common;
 use super::concepts::{load_library, load_model};
 use super::synthesize::read_program;
 use anyhow::{anyhow, Context as _, Result};
-use pmc_concepts::describe::{describe, description_from_labels, prepare, primitives};
+use pmc_concepts::describe::{description_from_labels, faces_left, prepare, primitives};
 use pmc_concepts::edit::{parse_ops, Timeline};
 use pmc_concepts::{max_frame_step, SynthOptions};
 use pmc_io::Format;
@@ -41,6 +41,9 @@ pub struct Args {
     pub cov_f: f64,
     #[arg(long, default_value_t = 8)]
     pub beam: usize,
+    /// Describe the input with the network's counts only (as `pmc describe --no-refine`).
+    #[arg(long)]
+    pub no_refine: bool,
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
     /// Render before (left) and after (right) side by side.
@@ -81,7 +84,9 @@ pub fn run(a: Args) -> Result<()> {
     } else {
         let model = load_model(&a.model)?
             .ok_or_else(|| anyhow!("no description model (models/default or --model DIR); use --use-labels for labelled input"))?;
-        describe(&model, seq, a.beam)?
+        // As `pmc describe` (count refinement included unless --no-refine).
+        let refine = pmc_describe::refine::RefineParams::default();
+        super::describe::describe_sequence(&model, seq, a.beam, (!a.no_refine).then_some(&refine))?
     };
     let mut tl = Timeline::new(&cp, &desc);
     if tl.blocks().is_empty() {
@@ -102,6 +107,9 @@ pub fn run(a: Args) -> Result<()> {
     }
     let fps = seq.fps.unwrap_or(lib.fps);
     let opts = SynthOptions { cov_f: a.cov_f, seed: a.seed, fps, ..SynthOptions::default() };
+    // The library faces right (left-facing training sequences were mirrored); new repetitions
+    // take the input's facing.
+    let lib = if faces_left(&prep) { lib.mirrored() } else { lib };
     let out = tl.render(&lib, &opts)?;
     let mut after = out.sequence()?;
     after.source.name = format!("{name} (edited)");
@@ -119,7 +127,9 @@ pub fn run(a: Args) -> Result<()> {
         a.output.display()
     );
     if let Some(g) = &a.gif {
-        let before = cp.execute()?;
+        // Both drawn with each frame's aspect ratio re-estimated (per-frame normalised space).
+        let before = pmc_concepts::display::restore_aspect(&cp.execute()?);
+        let after = pmc_concepts::display::restore_aspect(&after);
         let t = before.num_frames().max(after.num_frames());
         // No layout holds two people, so the edited one (shifted right) is drawn as the overlay.
         let both = (pad(&before, t, 0.0)?, pad(&after, t, 560.0)?);

@@ -23,6 +23,9 @@ pub enum EvalCmd {
     Synthesis(super::eval_synthesis::SynthesisArgs),
     /// (Re)train the action classifier the synthesis metrics use as feature extractor.
     TrainClassifier(super::eval_synthesis::TrainClassifierArgs),
+    /// Synthesis -> description round trip: random programs synthesised, written as .npy,
+    /// described back; exact-transcript and right-concept rates, continuity.
+    Roundtrip(super::roundtrip::Args),
 }
 
 #[derive(clap::Args)]
@@ -57,6 +60,7 @@ pub fn run(a: Args) -> Result<()> {
         EvalCmd::Describe(d) => run_describe(d),
         EvalCmd::Synthesis(s) => super::eval_synthesis::run_synthesis(s),
         EvalCmd::TrainClassifier(t) => super::eval_synthesis::run_train(t),
+        EvalCmd::Roundtrip(r) => super::roundtrip::run(r),
     }
 }
 

@@ -15,3 +15,4 @@ pub mod bench;
 pub mod concepts;
 pub mod synthesize;
 pub mod edit;
+pub mod roundtrip;

@@ -23,10 +23,14 @@ pub struct Args {
     pub cov_f: f64,
     #[arg(long, default_value_t = 30.0)]
     pub fps: f64,
+    /// Frames the first pose is held before the first repetition and the last after the last.
+    #[arg(long, default_value_t = pmc_concepts::synth::HOLD_FRAMES)]
+    pub hold: usize,
     /// Output sequence: .json (pmc sequence), .npy (float32 T x J x 2, canonical) or .csv.
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
-    /// Also render an animated GIF.
+    /// Also render an animated GIF (each frame's width/height ratio re-estimated from limb
+    /// proportions for drawing, as the library's space is normalised per frame).
     #[arg(long)]
     pub gif: Option<PathBuf>,
     /// Follow the per-repetition durations of a described sequence (`pmc describe --json` output;
@@ -65,7 +69,9 @@ pub fn read_program(arg: &str, known: &[String]) -> Result<Program> {
 pub fn render_gif(seq: &Sequence, reps: &[OutRepetition], label: impl Fn(&OutRepetition) -> String, path: &Path) -> Result<()> {
     let spans: Vec<(usize, usize)> = reps.iter().map(|r| (r.start_frame, r.end_frame)).collect();
     let labels: Vec<String> = reps.iter().map(label).collect();
-    let scene = Scene::new(seq).with_segments(segments_by_label(&spans, &labels));
+    // Drawn with each frame's aspect ratio re-estimated (the library's space is per-frame normalised).
+    let shown = pmc_concepts::display::restore_aspect(seq);
+    let scene = Scene::new(&shown).with_segments(segments_by_label(&spans, &labels));
     let opts = RenderOptions { width: 360, height: 360, ..RenderOptions::default() };
     write_gif(&scene, &opts, path).map_err(|e| anyhow!("{e}"))?;
     Ok(())
@@ -75,7 +81,7 @@ pub fn run(a: Args) -> Result<()> {
     let lib = load_library(&a.concepts)?;
     let program = read_program(&a.program, &lib.names())?;
     let timing = a.timing_from.as_deref().map(read_timing).transpose()?;
-    let opts = SynthOptions { cov_f: a.cov_f, seed: a.seed, fps: a.fps, timing, ..SynthOptions::default() };
+    let opts = SynthOptions { cov_f: a.cov_f, seed: a.seed, fps: a.fps, timing, hold: a.hold, ..SynthOptions::default() };
     let s = synthesize(&lib, &program, &opts)?;
     let mut seq = s.sequence()?;
     seq.source.name = program.to_string();

@@ -1,0 +1,102 @@
+//! `pmc eval roundtrip`: random programs synthesised with a concept library, written as `.npy` and
+//! described back with the description model, exactly as `pmc synthesize ... -o OUT.npy` followed
+//! by `pmc describe OUT.npy` (same code path, count refinement included); exact-transcript and right-concept rates, per-concept breakdown,
+//! count accuracy and the worst frame-to-frame joint step.
+
+use super::common;
+use super::concepts::load_library;
+use anyhow::{anyhow, Result};
+use pmc_concepts::roundtrip::{run as run_roundtrip, RoundTripOptions};
+use pmc_io::Format;
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+#[command(after_help = "Examples:\n  pmc eval roundtrip\n  pmc eval roundtrip --programs 20 --seed 3 --concepts lib.json --json\n  pmc eval roundtrip --verbose   # every program and its description")]
+pub struct Args {
+    /// Concept library; default: the bundled models/default/concepts.json.
+    #[arg(long)]
+    pub concepts: Option<PathBuf>,
+    /// Description model directory; default: the bundled model.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Number of random programs.
+    #[arg(long, default_value_t = 100)]
+    pub programs: usize,
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Most blocks per program.
+    #[arg(long, default_value_t = 3)]
+    pub max_blocks: usize,
+    /// Most repetitions per block.
+    #[arg(long, default_value_t = 5)]
+    pub max_count: usize,
+    #[arg(long = "cov-f", default_value_t = 0.01)]
+    pub cov_f: f64,
+    /// Rest frames held before and after (as `pmc synthesize --hold`).
+    #[arg(long, default_value_t = pmc_concepts::synth::HOLD_FRAMES)]
+    pub hold: usize,
+    /// Prefix-beam width of the description (as `pmc describe`).
+    #[arg(long, default_value_t = 8)]
+    pub beam: usize,
+    /// Print every program and its description (default: only those that came back wrong).
+    #[arg(long)]
+    pub verbose: bool,
+    /// Print the report as JSON (every case included).
+    #[arg(long)]
+    pub json: bool,
+    /// Describe with the network's counts only (as `pmc describe --no-refine`).
+    #[arg(long)]
+    pub no_refine: bool,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let lib = load_library(&a.concepts)?;
+    let model = super::describe::load_model(&a.model)?;
+    let names: Vec<String> = lib.names().into_iter().filter(|c| model.config.concepts.contains(c)).collect();
+    if names.is_empty() {
+        return Err(anyhow!("the library and the description model share no concept"));
+    }
+    let tmp = tempdir()?;
+    let refine = pmc_describe::refine::RefineParams::default();
+    let opts = RoundTripOptions {
+        programs: a.programs,
+        seed: a.seed,
+        max_blocks: a.max_blocks,
+        max_count: a.max_count,
+        cov_f: a.cov_f,
+        hold: a.hold,
+        ..RoundTripOptions::default()
+    };
+    let mut describe = |i: usize, seq: &pmc_motion::Sequence| -> pmc_concepts::Result<pmc_describe::pipeline::Description> {
+        // Through the file format, as `pmc describe OUT.npy` reads it.
+        let f = tmp.join(format!("p{i}.npy"));
+        let io = |e: anyhow::Error| pmc_concepts::Error::Describe(format!("{}: {e}", f.display()));
+        pmc_io::write_output(seq, &f).map_err(|e| io(e.into()))?;
+        let back = common::read(&f, Format::Auto).map_err(io)?;
+        let _ = std::fs::remove_file(&f);
+        let s = &back.items.first().ok_or_else(|| io(anyhow!("no sequence read back")))?.sequence;
+        // Exactly `pmc describe`'s path (count refinement included unless --no-refine).
+        super::describe::describe_sequence(&model, s, a.beam, (!a.no_refine).then_some(&refine)).map_err(io)
+    };
+    let res = run_roundtrip(&lib, &names, &opts, &mut describe);
+    let _ = std::fs::remove_dir_all(&tmp);
+    let rep = res?;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&rep)?);
+        return Ok(());
+    }
+    for (i, c) in rep.cases.iter().enumerate() {
+        if a.verbose || !c.exact {
+            let tag = if c.exact { "ok  " } else if c.concepts_right { "cnt " } else { "MISS" };
+            println!("{i:>3} {tag} {:<45} -> {}", c.program, if c.described.is_empty() { "(no repetitions)" } else { &c.described });
+        }
+    }
+    print!("{}", rep.table());
+    Ok(())
+}
+
+fn tempdir() -> Result<PathBuf> {
+    let d = std::env::temp_dir().join(format!("pmc-roundtrip-{}", std::process::id()));
+    std::fs::create_dir_all(&d).map_err(|e| anyhow!("creating {}: {e}", d.display()))?;
+    Ok(d)
+}
