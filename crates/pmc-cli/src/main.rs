@@ -41,13 +41,13 @@ enum Command {
     Train(commands::train::Args),
     /// Describe sequences as programs (`jump_jack x5 (0.0-6.1 s); squat x3 (6.4-11.0 s)`).
     Describe(commands::describe::Args),
-    /// Concept libraries: `pmc concepts learn DATASET -o LIB`, `show`, `roundtrip`.
+    /// Concept libraries: `pmc concepts learn DATASET -o LIB`, `pmc concepts show [LIB]`.
     Concepts(commands::concepts::Args),
     /// Synthesise motion from a program (`jump_jack x3; squat x2`) with a concept library.
     Synthesize(commands::synthesize::Args),
     /// Edit real motion through its program (`--ops 'count 1 8; delete 2'` or `--program NEW`).
     Edit(commands::edit::Args),
-    /// Evaluation: `pmc eval describe DATASET`, `pmc eval synthesis DATASET`.
+    /// Evaluation: `pmc eval describe DATASET`, `pmc eval synthesis DATASET`, `pmc eval roundtrip`.
     Eval(commands::eval::Args),
     /// Single-threaded benchmarks: `pmc bench primitives`, `pmc bench describe`.
     Bench(commands::bench::Args),
