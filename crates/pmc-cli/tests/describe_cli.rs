@@ -53,3 +53,20 @@ fn video_to_program_reports_two_jumping_jacks() {
     assert_eq!(others, 0, "{line}");
     assert!(Path::new(&v).exists());
 }
+
+#[test]
+fn a_dataset_is_described_whole_skipping_a_video_without_detections() {
+    let ds = repo().join("../shared/data/repcount_dev");
+    if !ds.exists() {
+        eprintln!("skipped: {} not found (../shared/data is absent)", ds.display());
+        return;
+    }
+    let out = pmc(&["describe", "../shared/data/repcount_dev", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<serde_json::Value> = stdout.lines().map(|l| serde_json::from_str(l).expect("JSON line")).collect();
+    // 74 videos, one of which (test534.mp4) has no detected person.
+    assert_eq!(lines.len(), 73);
+    assert!(lines.iter().all(|d| d["name"].as_str().is_some_and(|n| n != "test534.mp4")));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("skipped test534.mp4"));
+}

@@ -89,6 +89,11 @@ pub fn run(a: Args) -> Result<()> {
     for it in &ds.items {
         let s = &it.sequence;
         let name = s.source.name.clone();
+        if ds.len() > 1 && (0..s.num_frames()).all(|t| !s.frame_detected(t)) {
+            // A dataset may hold a video in which nobody was found; the others are still described.
+            eprintln!("pmc: skipped {name}: no joint is detected in any of the {} frames", s.num_frames());
+            continue;
+        }
         let refine = RefineParams::default();
         let d = describe_sequence(&model, s, a.beam, (!a.no_refine).then_some(&refine))?;
         if a.json {
