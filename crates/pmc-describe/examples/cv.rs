@@ -2,7 +2,7 @@
 //! `cargo run --release -p pmc-describe --example cv -- DATASET [key=value ...] > report.json`
 //! keys: folds, ws, hidden, context (conv|attention), units (primitives|frames|fixed:N), k,
 //! rounds, epochs, patience, lr, wd, dropout, noise, crops, mixes, stretches (a/b/c), mirror (0|1),
-//! baselines (0|1), seed, eval_mixes.
+//! baselines (0|1), seed, eval_mixes, ensemble.
 
 use pmc_describe::cv::{cross_validate, table, CvOptions};
 use pmc_describe::model::{Context, InputKind};
@@ -65,6 +65,7 @@ fn main() {
             "stretches" => p.augment.stretches = v.split('/').map(|x| x.parse().unwrap()).collect(),
             "mirror" => p.augment.mirror = v == "1",
             "seed" => p.seed = v.parse().unwrap(),
+            "ensemble" => p.ensemble = v.parse().unwrap(),
             _ => panic!("unknown key {k}"),
         }
     }

@@ -53,6 +53,14 @@ pub struct ModelConfig {
     /// Free-form notes (training data, seed, command).
     #[serde(default)]
     pub notes: BTreeMap<String, serde_json::Value>,
+    /// Networks in the model (an ensemble when > 1): all share this config; their output
+    /// probabilities are averaged. Member i > 0's tensors are saved with the prefix `member{i}.`.
+    #[serde(default = "one")]
+    pub members: usize,
+}
+
+fn one() -> usize {
+    1
 }
 
 impl ModelConfig {
@@ -68,6 +76,7 @@ impl ModelConfig {
             norm,
             extract: None,
             notes: BTreeMap::new(),
+            members: 1,
         }
     }
 
@@ -121,6 +130,9 @@ impl ModelConfig {
         if self.concepts.is_empty() {
             return Err(DescribeError::Model("config lists no concepts".into()));
         }
+        if !(1..=64).contains(&self.members) {
+            return Err(DescribeError::Model(format!("config has {} members, expected 1..=64", self.members)));
+        }
         if self.ws == 0 || self.ws % 2 == 0 || self.ws > 99 {
             return Err(DescribeError::Model(format!("window size {} must be odd, 1..99", self.ws)));
         }
@@ -138,11 +150,13 @@ fn me(e: candle_core::Error) -> DescribeError {
     DescribeError::Model(e.to_string())
 }
 
-/// The network: named parameters plus its config.
+/// The network: named parameters plus its config; an ensemble holds its other members too.
 pub struct Model {
     pub config: ModelConfig,
     params: BTreeMap<String, Var>,
     device: Device,
+    /// Members 1.. of an ensemble (each a single network with `members == 1`).
+    extra: Vec<Model>,
 }
 
 impl Model {
@@ -180,6 +194,9 @@ impl Model {
     /// A freshly initialised model (Xavier-uniform weights from ChaCha8 with `seed`, zero biases).
     pub fn init(config: ModelConfig, seed: u64) -> Result<Model, DescribeError> {
         config.validate()?;
+        if config.members != 1 {
+            return Err(DescribeError::Model("init builds one network (members = 1); see Model::ensemble".into()));
+        }
         let device = Device::Cpu;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut params = BTreeMap::new();
@@ -199,7 +216,31 @@ impl Model {
             let t = Tensor::from_vec(data, shape.as_slice(), &device).map_err(me)?;
             params.insert(name, Var::from_tensor(&t).map_err(me)?);
         }
-        Ok(Model { config, params, device })
+        Ok(Model { config, params, device, extra: Vec::new() })
+    }
+
+    /// An ensemble of trained networks of one config (concepts, features, normalisation and
+    /// extraction must agree; notes are taken from the first). One network is returned as it is.
+    pub fn ensemble(mut first: Model, rest: Vec<Model>) -> Result<Model, DescribeError> {
+        let key = |c: &ModelConfig| {
+            let mut c = c.clone();
+            c.notes.clear();
+            c.members = 1;
+            c
+        };
+        for m in &rest {
+            if key(&m.config) != key(&first.config) || !m.extra.is_empty() {
+                return Err(DescribeError::Model("ensemble members must be single networks of one config".into()));
+            }
+        }
+        first.config.members = 1 + rest.len();
+        first.extra = rest;
+        Ok(first)
+    }
+
+    /// Number of networks (1 for a single model).
+    pub fn num_members(&self) -> usize {
+        1 + self.extra.len()
     }
 
     /// Rebuilds a model from config JSON text and safetensors bytes, checking every shape.
@@ -210,8 +251,26 @@ impl Model {
         let device = Device::Cpu;
         let tensors = candle_core::safetensors::load_buffer(weights, &device)
             .map_err(|e| DescribeError::Model(format!("weights: {e}")))?;
+        let mut single = config.clone();
+        single.members = 1;
+        let mut extra = Vec::new();
+        for i in 1..config.members {
+            let params = Self::params_from(&single, &tensors, &format!("member{i}."))?;
+            extra.push(Model { config: single.clone(), params, device: device.clone(), extra: Vec::new() });
+        }
+        let params = Self::params_from(&config, &tensors, "")?;
+        Ok(Model { config, params, device, extra })
+    }
+
+    /// The tensors `prefix + name` of one network, shapes and values checked.
+    fn params_from(
+        config: &ModelConfig,
+        tensors: &std::collections::HashMap<String, Tensor>,
+        prefix: &str,
+    ) -> Result<BTreeMap<String, Var>, DescribeError> {
         let mut params = BTreeMap::new();
-        for (name, shape) in Self::shapes(&config) {
+        for (name, shape) in Self::shapes(config) {
+            let name = format!("{prefix}{name}");
             let t = tensors.get(&name).ok_or_else(|| DescribeError::Model(format!("weights lack tensor '{name}'")))?;
             if t.dims() != shape.as_slice() {
                 return Err(DescribeError::Model(format!("tensor '{name}' has shape {:?}, expected {shape:?}", t.dims())));
@@ -221,9 +280,9 @@ impl Model {
             if vals.iter().any(|v| !v.is_finite()) {
                 return Err(DescribeError::Model(format!("tensor '{name}' has non-finite values")));
             }
-            params.insert(name, Var::from_tensor(&t).map_err(me)?);
+            params.insert(name.trim_start_matches(prefix).to_string(), Var::from_tensor(&t).map_err(me)?);
         }
-        Ok(Model { config, params, device })
+        Ok(params)
     }
 
     /// Loads `dir/config.json` and `dir/model.safetensors`.
@@ -239,8 +298,11 @@ impl Model {
     pub fn save_dir(&self, dir: &std::path::Path) -> Result<(), DescribeError> {
         let io = |e: std::io::Error| DescribeError::Model(format!("{}: {e}", dir.display()));
         std::fs::create_dir_all(dir).map_err(io)?;
-        let map: std::collections::HashMap<String, Tensor> =
+        let mut map: std::collections::HashMap<String, Tensor> =
             self.params.iter().map(|(k, v)| (k.clone(), v.as_tensor().clone())).collect();
+        for (i, m) in self.extra.iter().enumerate() {
+            map.extend(m.params.iter().map(|(k, v)| (format!("member{}.{k}", i + 1), v.as_tensor().clone())));
+        }
         let tmp = dir.join("model.safetensors.tmp");
         candle_core::safetensors::save(&map, &tmp).map_err(me)?;
         std::fs::rename(&tmp, dir.join("model.safetensors")).map_err(io)?;
@@ -273,7 +335,8 @@ impl Model {
         for (k, v) in &self.params {
             params.insert(k.clone(), Var::from_tensor(&v.as_tensor().copy().map_err(me)?).map_err(me)?);
         }
-        Ok(Model { config: self.config.clone(), params, device: self.device.clone() })
+        let extra = self.extra.iter().map(|m| m.snapshot()).collect::<Result<Vec<_>, _>>()?;
+        Ok(Model { config: self.config.clone(), params, device: self.device.clone(), extra })
     }
 
     fn p(&self, n: &str) -> &Tensor {
@@ -345,12 +408,27 @@ impl Model {
     }
 
     /// Logits as a row-major Vec (2K - 1) x V.
+    ///
+    /// For an ensemble: the log of the members' averaged output probabilities (valid logits: a
+    /// softmax of them gives the averaged distribution back).
     pub fn logits(&self, feats: &[f32]) -> Result<(Vec<f32>, usize, usize), DescribeError> {
         let x = self.input_tensor(feats)?;
         let y = self.forward(&x, None)?;
         let (t, v) = y.dims2().map_err(me)?;
         let data: Vec<f32> = y.flatten_all().map_err(me)?.to_vec1().map_err(me)?;
-        Ok((data, t, v))
+        if self.extra.is_empty() {
+            return Ok((data, t, v));
+        }
+        let mut p: Vec<f64> = crate::ctc::log_softmax(&data, t, v).into_iter().map(f64::exp).collect();
+        for m in &self.extra {
+            let y = m.forward(&x, None)?;
+            let d: Vec<f32> = y.flatten_all().map_err(me)?.to_vec1().map_err(me)?;
+            for (a, b) in p.iter_mut().zip(crate::ctc::log_softmax(&d, t, v)) {
+                *a += b.exp();
+            }
+        }
+        let n = self.num_members() as f64;
+        Ok((p.into_iter().map(|q| (q / n).max(1e-30).ln() as f32).collect(), t, v))
     }
 
     /// A dropout mask (K x hidden) with keep probability 1 - p, scaled by 1 / (1 - p).

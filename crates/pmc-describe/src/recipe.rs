@@ -269,6 +269,11 @@ pub struct RecipeParams {
     pub val_fraction: f64,
     pub train: TrainParams,
     pub seed: u64,
+    /// Members of the trained ensemble (>= 1): networks trained alike from different seeds whose
+    /// output probabilities are averaged at describe time. Default 1: over three fold seeds of
+    /// the 5-fold CV, 3 members lowered the mean MAE (0.460 -> 0.420) but also OBO (0.333 ->
+    /// 0.283) and mAP, at three times the training and network time.
+    pub ensemble: usize,
 }
 
 impl Default for RecipeParams {
@@ -285,6 +290,7 @@ impl Default for RecipeParams {
             val_fraction: 0.15,
             train: TrainParams::default(),
             seed: 0,
+            ensemble: 1,
         }
     }
 }
@@ -381,53 +387,66 @@ pub fn train_recipe(
     if p.input == InputKind::Primitives {
         cfg = cfg.with_extract(&p.extract);
     }
-    let mut model = Model::init(cfg, p.seed)?;
-    let mut tp = p.train.clone();
-    let items = items_with(&known);
-    let mut erng = ChaCha8Rng::seed_from_u64(p.seed ^ 0xe90c);
-    let r0 = train_epochs(
-        &mut model,
-        &mut |_| epoch_examples(&items, cache, concepts, &p.augment, &mut erng),
-        &val,
-        &tp,
-        &mut |l| progress("round 0", l),
-    )?;
     let mut report = RecipeReport {
         train_videos: tr_i.len(),
         val_videos: val_i.len(),
         singles,
-        rounds: vec![(0, r0.best_val_loss, 0)],
-        best_epochs: vec![r0.best_epoch],
+        rounds: Vec::new(),
+        best_epochs: Vec::new(),
         seconds: 0.0,
         cache_seconds,
     };
-    let mut best_val = r0.best_val_loss;
-    if p.singles_per_concept.is_some() {
-        for round in 1..=p.self_train_rounds {
-            let pseudo = pseudo_label(&model, videos, &tr_i, cache, concepts, &known)?;
-            let n_pseudo: usize = pseudo.iter().map(|x| x.len()).sum();
-            let items = items_with(&pseudo);
-            let mut cand = model.snapshot()?;
-            tp.seed = p.seed.wrapping_add(round as u64);
-            let tag = format!("round {round}");
-            let mut erng = ChaCha8Rng::seed_from_u64(p.seed ^ 0xe90c ^ round as u64);
-            let r = train_epochs(
-                &mut cand,
-                &mut |_| epoch_examples(&items, cache, concepts, &p.augment, &mut erng),
-                &val,
-                &tp,
-                &mut |l| progress(&tag, l),
-            )?;
-            report.rounds.push((round, r.best_val_loss, n_pseudo));
-            report.best_epochs.push(r.best_epoch);
-            if r.best_val_loss < best_val {
-                best_val = r.best_val_loss;
-                model = cand;
-            } else {
-                break;
+    // Ensemble members share the split, the examples' annotations and the normalisation; each has
+    // its own initialisation, example draws and shuffling (member 0 uses exactly `p.seed`).
+    let mut members = Vec::with_capacity(p.ensemble.max(1));
+    for m in 0..p.ensemble.max(1) as u64 {
+        let ms = p.seed.wrapping_add(m.wrapping_mul(1_000_003));
+        let mut model = Model::init(cfg.clone(), ms)?;
+        let mut tp = p.train.clone();
+        tp.seed = p.train.seed.wrapping_add(m.wrapping_mul(1_000_003));
+        let items = items_with(&known);
+        let mut erng = ChaCha8Rng::seed_from_u64(ms ^ 0xe90c);
+        let tag0 = if p.ensemble > 1 { format!("member {m} round 0") } else { "round 0".to_string() };
+        let r0 = train_epochs(
+            &mut model,
+            &mut |_| epoch_examples(&items, cache, concepts, &p.augment, &mut erng),
+            &val,
+            &tp,
+            &mut |l| progress(&tag0, l),
+        )?;
+        report.rounds.push((0, r0.best_val_loss, 0));
+        report.best_epochs.push(r0.best_epoch);
+        let mut best_val = r0.best_val_loss;
+        if p.singles_per_concept.is_some() {
+            for round in 1..=p.self_train_rounds {
+                let pseudo = pseudo_label(&model, videos, &tr_i, cache, concepts, &known)?;
+                let n_pseudo: usize = pseudo.iter().map(|x| x.len()).sum();
+                let items = items_with(&pseudo);
+                let mut cand = model.snapshot()?;
+                tp.seed = p.train.seed.wrapping_add(m.wrapping_mul(1_000_003)).wrapping_add(round as u64);
+                let tag = if p.ensemble > 1 { format!("member {m} round {round}") } else { format!("round {round}") };
+                let mut erng = ChaCha8Rng::seed_from_u64(ms ^ 0xe90c ^ round as u64);
+                let r = train_epochs(
+                    &mut cand,
+                    &mut |_| epoch_examples(&items, cache, concepts, &p.augment, &mut erng),
+                    &val,
+                    &tp,
+                    &mut |l| progress(&tag, l),
+                )?;
+                report.rounds.push((round, r.best_val_loss, n_pseudo));
+                report.best_epochs.push(r.best_epoch);
+                if r.best_val_loss < best_val {
+                    best_val = r.best_val_loss;
+                    model = cand;
+                } else {
+                    break;
+                }
             }
         }
+        members.push(model);
     }
+    let first = members.remove(0);
+    let model = Model::ensemble(first, members)?;
     report.seconds = start.elapsed().as_secs_f64();
     Ok((model, report))
 }

@@ -77,6 +77,11 @@ pub struct RecipeOpts {
     pub patience: usize,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Networks in the trained ensemble (their output probabilities are averaged): trained alike
+    /// from different seeds on the same split. 1 = a single network (measured: 3 members lower
+    /// the CV MAE a little but also OBO; see crates/pmc-describe/README.md).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=16))]
+    pub ensemble: u16,
     /// Print one line per epoch to stderr.
     #[arg(long)]
     pub verbose: bool,
@@ -139,6 +144,7 @@ impl RecipeOpts {
                 ..TrainParams::default()
             },
             seed: self.seed,
+            ensemble: self.ensemble as usize,
             ..RecipeParams::default()
         }
     }
