@@ -70,3 +70,25 @@ fn a_dataset_is_described_whole_skipping_a_video_without_detections() {
     assert!(lines.iter().all(|d| d["name"].as_str().is_some_and(|n| n != "test534.mp4")));
     assert!(String::from_utf8_lossy(&out.stderr).contains("skipped test534.mp4"));
 }
+
+#[test]
+fn eval_describe_over_several_seeds_reports_mean_and_std() {
+    let ds = repo().join("../shared/data/repcount_dev");
+    if !ds.exists() {
+        eprintln!("skipped: {} not found (../shared/data is absent)", ds.display());
+        return;
+    }
+    let out = pmc(&["eval", "describe", "../shared/data/repcount_dev", "--folds", "2", "--epochs", "1", "--eval-mixes", "2", "--seeds", "2", "--no-augment", "--mixes", "4", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(r["seeds"], 2);
+    let runs = r["runs"].as_array().expect("runs");
+    assert_eq!(runs.len(), 2);
+    assert_eq!(runs[0]["options"]["seed"], 0);
+    assert_eq!(runs[1]["options"]["seed"], 1);
+    let m = &r["summary"]["model"]["mae"];
+    let vals: Vec<f64> = m["values"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    assert_eq!(vals, vec![runs[0]["model"]["overall"]["mae"].as_f64().unwrap(), runs[1]["model"]["overall"]["mae"].as_f64().unwrap()]);
+    assert!((m["mean"].as_f64().unwrap() - (vals[0] + vals[1]) / 2.0).abs() < 1e-12);
+    assert!((m["std"].as_f64().unwrap() - (vals[0] - vals[1]).abs() / 2.0).abs() < 1e-12);
+}

@@ -46,6 +46,11 @@ pub struct DescribeArgs {
     /// Also run the raw-frame network and the training-free periodicity counter.
     #[arg(long)]
     pub baselines: bool,
+    /// Repeat the cross-validation with this many seeds (--seed, --seed + 1, ...; each seeds the
+    /// folds, the early-stopping split and the training) and report the mean and standard
+    /// deviation: one seed's numbers vary a lot on a dataset this small.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=20))]
+    pub seeds: u16,
     /// Write the full JSON report here.
     #[arg(long)]
     pub json_out: Option<PathBuf>,
@@ -71,9 +76,23 @@ fn run_describe(a: DescribeArgs) -> Result<()> {
         let model = super::describe::load_model(&Some(m.clone()))?;
         serde_json::json!({"class_agnostic": true, "model": evaluate_model(&model, &videos)?})
     } else {
-        let p = a.opts.params();
-        let o = CvOptions { folds: a.folds, eval_mixes: a.eval_mixes, baselines: a.baselines, raw_frames: a.baselines, seed: a.opts.seed, verbose: a.opts.verbose };
-        cross_validate(&videos, &concepts, &p, &o, &mut |s| eprintln!("{s}"))?
+        let mut runs = Vec::new();
+        for k in 0..a.seeds as u64 {
+            let mut p = a.opts.params();
+            p.seed = a.opts.seed + k;
+            p.train.seed = p.seed;
+            let o = CvOptions { folds: a.folds, eval_mixes: a.eval_mixes, baselines: a.baselines, raw_frames: a.baselines, seed: p.seed, verbose: a.opts.verbose };
+            if a.seeds > 1 {
+                eprintln!("seed {} ({} of {})", p.seed, k + 1, a.seeds);
+            }
+            runs.push(cross_validate(&videos, &concepts, &p, &o, &mut |s| eprintln!("{s}"))?);
+        }
+        if runs.len() == 1 {
+            runs.remove(0)
+        } else {
+            let summary = seed_summary(&runs);
+            serde_json::json!({"class_agnostic": true, "seeds": runs.len(), "summary": summary, "runs": runs})
+        }
     };
     report["dataset"] = serde_json::json!(a.dataset.display().to_string());
     if let Some(p) = &a.json_out {
@@ -81,8 +100,71 @@ fn run_describe(a: DescribeArgs) -> Result<()> {
     }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
+    } else if let Some(runs) = report["runs"].as_array() {
+        for r in runs {
+            println!("seed {}", r["options"]["seed"]);
+            print!("{}", table(r));
+        }
+        print!("{}", summary_table(&report["summary"], runs.len()));
     } else {
         print!("{}", table(&report));
     }
     Ok(())
+}
+
+/// The headline metrics of each variant: (key in the report, path to the value).
+const HEADLINE: [(&str, &[&str]); 6] = [
+    ("mae", &["overall", "mae"]),
+    ("obo", &["overall", "obo"]),
+    ("exercise_accuracy", &["overall", "exercise_accuracy"]),
+    ("mix_seqacc", &["mixes", "seqacc"]),
+    ("mix_normed", &["mixes", "normed"]),
+    ("mix_map@0.5", &["mixes", "localisation", "map@0.5"]),
+];
+
+/// Mean and (population) standard deviation over runs of every variant's headline metrics.
+fn seed_summary(runs: &[serde_json::Value]) -> serde_json::Value {
+    let mut out = serde_json::Map::new();
+    for variant in ["model", "model_ctc_only", "raw_frames", "periodicity"] {
+        if runs[0].get(variant).is_none() {
+            continue;
+        }
+        let mut m = serde_json::Map::new();
+        for (key, path) in HEADLINE {
+            let vals: Vec<f64> = runs
+                .iter()
+                .filter_map(|r| path.iter().try_fold(&r[variant], |v, k| v.get(*k)).and_then(|v| v.as_f64()))
+                .collect();
+            if vals.len() != runs.len() {
+                continue;
+            }
+            let n = vals.len() as f64;
+            let mean = vals.iter().sum::<f64>() / n;
+            let sd = (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
+            m.insert(key.to_string(), serde_json::json!({"mean": mean, "std": sd, "values": vals}));
+        }
+        out.insert(variant.to_string(), serde_json::Value::Object(m));
+    }
+    serde_json::Value::Object(out)
+}
+
+fn summary_table(summary: &serde_json::Value, n: usize) -> String {
+    let mut s = format!("mean +- std over {n} seeds\n{:<16}", "variant");
+    for (key, _) in HEADLINE {
+        s += &format!(" {key:>17}");
+    }
+    s += "\n";
+    if let Some(obj) = summary.as_object() {
+        for (variant, m) in obj {
+            s += &format!("{variant:<16}");
+            for (key, _) in HEADLINE {
+                s += &match (m[key]["mean"].as_f64(), m[key]["std"].as_f64()) {
+                    (Some(a), Some(b)) => format!(" {:>17}", format!("{a:.3} +- {b:.3}")),
+                    _ => format!(" {:>17}", "-"),
+                };
+            }
+            s += "\n";
+        }
+    }
+    s
 }
