@@ -463,21 +463,7 @@ impl ConceptLibrary {
     /// joint swapped with its right twin): what a library learnt from right-facing occurrences
     /// becomes for a left-facing sequence (editing keeps the input's facing).
     pub fn mirrored(&self) -> ConceptLibrary {
-        let names = self.layout.joint_names();
-        let twin: Vec<usize> = names
-            .iter()
-            .enumerate()
-            .map(|(i, n)| {
-                let other = if let Some(r) = n.strip_prefix("left_") {
-                    format!("right_{r}")
-                } else if let Some(r) = n.strip_prefix("right_") {
-                    format!("left_{r}")
-                } else {
-                    n.to_string()
-                };
-                self.layout.joint_index(&other).unwrap_or(i)
-            })
-            .collect();
+        let twin: Vec<usize> = self.layout.mirror_twins();
         let j = twin.len();
         let mut out = self.clone();
         for c in &mut out.concepts {

@@ -93,21 +93,7 @@ pub fn resample(seq: &Sequence, factor: f64) -> Sequence {
 /// Left-right mirror of a prepared (canonical, common-13) sequence: x -> 512 - x and every left
 /// joint swapped with its right twin (the canonical frame's mirror of per-frame `x -> 1 - x`).
 pub fn mirror(seq: &Sequence) -> Sequence {
-    let names = seq.layout().joint_names();
-    let twin: Vec<usize> = names
-        .iter()
-        .enumerate()
-        .map(|(i, n)| {
-            let other = if let Some(r) = n.strip_prefix("left_") {
-                format!("right_{r}")
-            } else if let Some(r) = n.strip_prefix("right_") {
-                format!("left_{r}")
-            } else {
-                n.to_string()
-            };
-            seq.layout().joint_index(&other).unwrap_or(i)
-        })
-        .collect();
+    let twin: Vec<usize> = seq.layout().mirror_twins();
     let src = seq.clone();
     seq.map_positions(|t, j, _| {
         let p = src.get(t, twin[j]);

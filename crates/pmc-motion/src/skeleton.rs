@@ -175,6 +175,25 @@ impl Layout {
         self.joint_names().len()
     }
 
+    /// For every joint, the index of its left-right twin (`left_x` <-> `right_x`; a joint without a
+    /// twin maps to itself): the joint permutation of a left-right mirror.
+    pub fn mirror_twins(self) -> Vec<usize> {
+        self.joint_names()
+            .iter()
+            .enumerate()
+            .map(|(i, n)| {
+                let other = if let Some(r) = n.strip_prefix("left_") {
+                    format!("right_{r}")
+                } else if let Some(r) = n.strip_prefix("right_") {
+                    format!("left_{r}")
+                } else {
+                    n.to_string()
+                };
+                self.joint_index(&other).unwrap_or(i)
+            })
+            .collect()
+    }
+
     /// Index of a joint by name, accepting aliases (`head` for `nose` and the reverse).
     pub fn joint_index(self, name: &str) -> Option<usize> {
         let names = self.joint_names();
@@ -249,6 +268,19 @@ impl std::fmt::Display for Layout {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mirror_twins_swap_left_and_right_and_are_an_involution() {
+        for l in [Layout::Common13, Layout::BlazePose33, Layout::Coco17] {
+            let t = l.mirror_twins();
+            assert_eq!(t.len(), l.num_joints());
+            assert!((0..t.len()).all(|i| t[t[i]] == i), "{l:?}");
+            let ls = l.joint_index("left_shoulder").unwrap();
+            assert_eq!(t[ls], l.joint_index("right_shoulder").unwrap());
+            let nose = l.joint_index("nose").unwrap();
+            assert_eq!(t[nose], nose);
+        }
+    }
 
     #[test]
     fn joint_counts_are_distinct_and_limbs_in_range() {
