@@ -8,7 +8,8 @@
 //!
 //! 1. Every block gets a *territory*: its own span extended by `extend` mean repetition lengths
 //!    of the block on both sides, but never past the midpoint of the gap to a neighbouring block
-//!    (nor the sequence ends).
+//!    (nor the sequence ends); optionally (`grow_amplitude`, off by default) grown period by
+//!    period while the motion beyond continues the territory's own movement ([`grow_territory`]).
 //! 2. On the territory: the prepared pose signal (T x 2J) is smoothed (Gaussian, sigma 2 frames)
 //!    and centred; its first principal component (power iteration on the 2J x 2J covariance) is
 //!    the 1D movement signal; the period P comes from its multi-dimensional autocorrelation
@@ -60,11 +61,20 @@ pub struct RefineParams {
     /// swallow a real single repetition between two sets).
     #[serde(default)]
     pub min_block: usize,
+    /// Territory growth (see [`grow_territory`]): the next period must reach this fraction of the
+    /// territory's amplitude along its principal direction (0 = no growth, the default). At 0.5
+    /// the 5-fold CV improved MAE, OBO and NormED a little on each of seeds 0-2 (mean 0.460 / 0.333
+    /// / 0.573 -> 0.449 / 0.356 / 0.567) and synthesised `bench_pressing x6` is counted right (x3
+    /// without), but the sports2d clip's walk-off continues the jumping jacks' direction with over
+    /// half their amplitude and becomes 2 more jumping jacks (x4), and it costs ~9 ms of the
+    /// 1800-frame benchmark: off until the stopping rule separates another movement.
+    #[serde(default)]
+    pub grow_amplitude: f64,
 }
 
 impl Default for RefineParams {
     fn default() -> Self {
-        RefineParams { factor: 2.0, min_count: 2, prominence: 0.4, merge: 0.5, sigma: 2.0, min_periodicity: 0.3, extend: 1.0, min_block: 0 }
+        RefineParams { factor: 2.0, min_count: 2, prominence: 0.4, merge: 0.5, sigma: 2.0, min_periodicity: 0.3, extend: 1.0, min_block: 0, grow_amplitude: 0.0 }
     }
 }
 
@@ -116,6 +126,13 @@ pub(crate) fn smooth_centre(frames: &[f32], d: usize, sigma: f64) -> Vec<f64> {
 /// start, so deterministic).
 fn first_component(x: &[f64], d: usize) -> Vec<f64> {
     let t = x.len() / d;
+    let w = first_direction(x, d);
+    (0..t).map(|i| (0..d).map(|k| x[i * d + k] * w[k]).sum()).collect()
+}
+
+/// Unit direction of the first principal component of a centred T x D signal.
+fn first_direction(x: &[f64], d: usize) -> Vec<f64> {
+    let t = x.len() / d;
     let mut c = vec![0.0f64; d * d];
     for i in 0..t {
         let row = &x[i * d..(i + 1) * d];
@@ -139,7 +156,57 @@ fn first_component(x: &[f64], d: usize) -> Vec<f64> {
             break;
         }
     }
-    (0..t).map(|i| (0..d).map(|k| x[i * d + k] * w[k]).sum()).collect()
+    w
+}
+
+fn flat_frames(seq: &Sequence, a: usize, b: usize) -> Vec<f32> {
+    (a..b).flat_map(|t| seq.frame(t).iter().flat_map(|q| [q[0] as f32, q[1] as f32])).collect()
+}
+
+/// Grows a territory [lo, hi) period by period (within [lo_n, hi_n)) while the motion next to it
+/// continues the territory's own movement: projected on the territory's first principal
+/// direction (about the territory's mean pose), the next period's 10-90 percentile range must
+/// reach `p.grow_amplitude` of the territory's. The network often covers only part of a
+/// periodic stretch it under-detects; another movement (walking off) has little amplitude along
+/// the exercise's direction and stops the growth.
+pub fn grow_territory(seq: &Sequence, lo: usize, hi: usize, lo_n: usize, hi_n: usize, p: &RefineParams) -> (usize, usize) {
+    let hi_n = hi_n.min(seq.num_frames());
+    if p.grow_amplitude <= 0.0 || hi < lo + 16 || hi > hi_n || lo < lo_n {
+        return (lo, hi);
+    }
+    let d = seq.num_joints() * 2;
+    // Smoothed signal over the whole reachable range, once.
+    let all = smooth_centre(&flat_frames(seq, lo_n, hi_n), d, p.sigma);
+    let row = |t: usize| &all[(t - lo_n) * d..(t - lo_n + 1) * d];
+    let mean: Vec<f64> = (0..d).map(|k| (lo..hi).map(|t| row(t)[k]).sum::<f64>() / (hi - lo) as f64).collect();
+    let centred: Vec<f64> = (lo..hi).flat_map(|t| row(t).iter().zip(&mean).map(|(a, m)| a - m).collect::<Vec<_>>()).collect();
+    let Some((period, _)) = crate::periodicity_period(&centred, d, 8) else { return (lo, hi) };
+    let w = first_direction(&centred, d);
+    let proj = |t: usize| -> f64 { row(t).iter().zip(&mean).zip(&w).map(|((a, m), w)| (a - m) * w).sum() };
+    let range = |a: usize, b: usize| -> f64 {
+        let v: Vec<f64> = (a..b).map(proj).collect();
+        percentile(&v, 0.9) - percentile(&v, 0.1)
+    };
+    let amp = range(lo, hi);
+    if amp <= 1e-9 {
+        return (lo, hi);
+    }
+    let (mut a, mut b) = (lo, hi);
+    while a > lo_n {
+        let na = a.saturating_sub(period).max(lo_n);
+        if a - na < period / 2 || range(na, a) < p.grow_amplitude * amp {
+            break;
+        }
+        a = na;
+    }
+    while b < hi_n {
+        let nb = (b + period).min(hi_n);
+        if nb - b < period / 2 || range(b, nb) < p.grow_amplitude * amp {
+            break;
+        }
+        b = nb;
+    }
+    (a, b)
 }
 
 fn percentile(v: &[f64], q: f64) -> f64 {
@@ -272,6 +339,7 @@ pub fn refine_counts(
         let hi_n = if i + 1 == n { t_n } else { (b.end_frame + desc.program[i + 1].start_frame) / 2 };
         let ext = (p.extend * (b.end_frame - b.start_frame) as f64 / b.count.max(1) as f64).min(t_n as f64) as usize;
         let (lo, hi) = (b.start_frame.saturating_sub(ext).max(lo_n), (b.end_frame + ext).min(hi_n));
+        let (lo, hi) = grow_territory(seq, lo, hi, lo_n, hi_n, p);
         let pc = peak_count(seq, lo, hi, p);
         match pc {
             Some(pc) if pc.count >= p.min_count && pc.count as f64 >= p.factor * b.count as f64 => {
@@ -431,6 +499,28 @@ mod tests {
         let out = absorb_short_blocks(two, 2);
         assert_eq!(out.len(), 1);
         assert_eq!((out[0].concept.as_str(), out[0].count), ("b", 2));
+    }
+
+    #[test]
+    fn territory_grows_over_the_same_movement_and_stops_at_another() {
+        // 10 cycles of 60 frames, then 200 frames of a different movement (other joints).
+        let j = Layout::Common13.num_joints();
+        let mut xy = Vec::new();
+        for t in 0..800 {
+            let s = (t as f64 * std::f64::consts::TAU / 60.0).sin();
+            for k in 0..j {
+                let (a, b) = if t < 600 { (if k % 3 == 1 { 30.0 * s } else { 0.0 }, 0.0) } else { (0.0, if k % 3 == 2 { 30.0 * s } else { 0.0 }) };
+                xy.push([200.0 + 10.0 * k as f64 + b, 100.0 + 20.0 * k as f64 + a]);
+            }
+        }
+        let seq = Sequence::from_positions(Layout::Common13, xy, CoordSpace::Canonical).unwrap();
+        let p = RefineParams { grow_amplitude: 0.5, ..RefineParams::default() };
+        let (a, b) = grow_territory(&seq, 240, 420, 0, 800, &p);
+        assert!(a <= 60, "grew left to {a}");
+        assert!((570..=640).contains(&b), "grew right to {b}, must stop near 600");
+        // Off: the territory stays.
+        let off = RefineParams { grow_amplitude: 0.0, ..p };
+        assert_eq!(grow_territory(&seq, 240, 420, 0, 800, &off), (240, 420));
     }
 
     #[test]
