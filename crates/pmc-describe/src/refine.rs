@@ -8,8 +8,9 @@
 //!
 //! 1. Every block gets a *territory*: its own span extended by `extend` mean repetition lengths
 //!    of the block on both sides, but never past the midpoint of the gap to a neighbouring block
-//!    (nor the sequence ends); optionally (`grow_amplitude`, off by default) grown period by
-//!    period while the motion beyond continues the territory's own movement ([`grow_territory`]).
+//!    (nor the sequence ends); then grown period by period while the motion beyond continues the
+//!    territory's own movement and repeats it ([`grow_territory`]; the network often covers only
+//!    part of a periodic stretch it under-detects).
 //! 2. On the territory: the prepared pose signal (T x 2J) is smoothed (Gaussian, sigma 2 frames)
 //!    and centred; its first principal component (power iteration on the 2J x 2J covariance) is
 //!    the 1D movement signal; the period P comes from its multi-dimensional autocorrelation
@@ -62,19 +63,19 @@ pub struct RefineParams {
     #[serde(default)]
     pub min_block: usize,
     /// Territory growth (see [`grow_territory`]): the next period must reach this fraction of the
-    /// territory's amplitude along its principal direction (0 = no growth, the default). At 0.5
-    /// the 5-fold CV improved MAE, OBO and NormED a little on each of seeds 0-2 (mean 0.460 / 0.333
-    /// / 0.573 -> 0.449 / 0.356 / 0.567) and synthesised `bench_pressing x6` is counted right (x3
-    /// without), but the sports2d clip's walk-off continues the jumping jacks' direction with over
-    /// half their amplitude and becomes 2 more jumping jacks (x4), and it costs ~9 ms of the
-    /// 1800-frame benchmark: off until the stopping rule separates another movement.
+    /// territory's amplitude along its principal direction and correlate at least this much with
+    /// the adjacent period inside (0 = no growth). At 0.5 (the default) the 5-fold CV improved on
+    /// each of seeds 0-2 (mean MAE 0.460 -> 0.452, OBO 0.333 -> 0.347, NormED 0.573 -> 0.571),
+    /// synthesised `bench_pressing x6` is counted right (x3 without), the sports2d clip stays
+    /// `jump_jack x2` (without the correlation test its walk-off became 2 more), and the
+    /// 1800-frame benchmark goes from 34.6 to 42 ms.
     #[serde(default)]
     pub grow_amplitude: f64,
 }
 
 impl Default for RefineParams {
     fn default() -> Self {
-        RefineParams { factor: 2.0, min_count: 2, prominence: 0.4, merge: 0.5, sigma: 2.0, min_periodicity: 0.3, extend: 1.0, min_block: 0, grow_amplitude: 0.0 }
+        RefineParams { factor: 2.0, min_count: 2, prominence: 0.4, merge: 0.5, sigma: 2.0, min_periodicity: 0.3, extend: 1.0, min_block: 0, grow_amplitude: 0.5 }
     }
 }
 
@@ -166,7 +167,8 @@ fn flat_frames(seq: &Sequence, a: usize, b: usize) -> Vec<f32> {
 /// Grows a territory [lo, hi) period by period (within [lo_n, hi_n)) while the motion next to it
 /// continues the territory's own movement: projected on the territory's first principal
 /// direction (about the territory's mean pose), the next period's 10-90 percentile range must
-/// reach `p.grow_amplitude` of the territory's. The network often covers only part of a
+/// reach `p.grow_amplitude` of the territory's, and the next period must repeat the adjacent
+/// period inside (normalised correlation about the mean pose >= `p.grow_amplitude`). The network often covers only part of a
 /// periodic stretch it under-detects; another movement (walking off) has little amplitude along
 /// the exercise's direction and stops the growth.
 pub fn grow_territory(seq: &Sequence, lo: usize, hi: usize, lo_n: usize, hi_n: usize, p: &RefineParams) -> (usize, usize) {
@@ -187,6 +189,21 @@ pub fn grow_territory(seq: &Sequence, lo: usize, hi: usize, lo_n: usize, hi_n: u
         let v: Vec<f64> = (a..b).map(proj).collect();
         percentile(&v, 0.9) - percentile(&v, 0.1)
     };
+    // Normalised correlation (about the territory's mean pose) of frames [a, b) with the same
+    // number of frames from `c`: does the candidate period repeat its neighbour inside?
+    let repeat = |a: usize, b: usize, c: usize| -> f64 {
+        let (mut s, mut e1, mut e2) = (0.0, 0.0, 0.0);
+        for k in 0..b - a {
+            let (x, y) = (row(a + k), row(c + k));
+            for i in 0..d {
+                let (u, v) = (x[i] - mean[i], y[i] - mean[i]);
+                s += u * v;
+                e1 += u * u;
+                e2 += v * v;
+            }
+        }
+        s / (e1 * e2).sqrt().max(1e-12)
+    };
     let amp = range(lo, hi);
     if amp <= 1e-9 {
         return (lo, hi);
@@ -194,14 +211,14 @@ pub fn grow_territory(seq: &Sequence, lo: usize, hi: usize, lo_n: usize, hi_n: u
     let (mut a, mut b) = (lo, hi);
     while a > lo_n {
         let na = a.saturating_sub(period).max(lo_n);
-        if a - na < period / 2 || range(na, a) < p.grow_amplitude * amp {
+        if a - na < period / 2 || range(na, a) < p.grow_amplitude * amp || repeat(na, a, na + period) < p.grow_amplitude {
             break;
         }
         a = na;
     }
     while b < hi_n {
         let nb = (b + period).min(hi_n);
-        if nb - b < period / 2 || range(b, nb) < p.grow_amplitude * amp {
+        if nb - b < period / 2 || range(b, nb) < p.grow_amplitude * amp || repeat(b, nb, b - period) < p.grow_amplitude {
             break;
         }
         b = nb;
