@@ -10,8 +10,7 @@
 
 use crate::metrics::{edit_distance, map_per_concept, Detection};
 use crate::model::{InputKind, Model};
-use crate::pipeline::describe_units;
-use crate::refine::{refine_counts, RefineParams};
+use crate::refine::{describe_refined, RefineParams};
 use crate::recipe::{build_cache, train_recipe, units_for, Cached, RecipeParams};
 use crate::train::{annotated_cycles, make_mix, Video};
 use crate::{majority, periodicity_count, DescribeError};
@@ -62,11 +61,7 @@ fn gt_dets(seq: usize, l: &Labels) -> Vec<Detection> {
 /// Description of a prepared sequence: CTC, then the count refinement unless `refine` is `None`.
 fn describe_prepared(model: &Model, seq: &Sequence, refine: Option<&RefineParams>) -> Result<(Vec<crate::features::Unit>, crate::pipeline::Description), DescribeError> {
     let u = units_for(seq, &model.config)?;
-    let d = describe_units(model, &u, "", seq.num_frames(), 8)?;
-    let d = match refine {
-        Some(p) => refine_counts(model, &u, seq, d, p)?,
-        None => d,
-    };
+    let d = describe_refined(model, &u, seq, "", 8, refine)?;
     Ok((u, d))
 }
 
@@ -176,9 +171,6 @@ fn pose_stats(s: &Sequence) -> Vec<f64> {
     m.into_iter().chain(sd).collect()
 }
 
-fn frames_flat(s: &Sequence) -> Vec<f32> {
-    s.positions().iter().flat_map(|p| [p[0] as f32, p[1] as f32]).collect()
-}
 
 /// Metrics of one trained model on labelled, prepared videos it was not trained on.
 pub fn evaluate_model(model: &Model, videos: &[(Sequence, Labels)]) -> Result<serde_json::Value, DescribeError> {
@@ -271,7 +263,7 @@ pub fn cross_validate(
                     .min_by(|a, b| a.1.total_cmp(&b.1))
                     .map(|x| x.0.clone())
                     .unwrap_or_default();
-                let cnt = periodicity_count(&frames_flat(v.seq), v.seq.num_joints() * 2, 8);
+                let cnt = periodicity_count(&crate::refine::flat_frames(v.seq, 0, v.seq.num_frames()), v.seq.num_joints() * 2, 8);
                 let exact = pred == v.labels.exercise && cnt == v.labels.count;
                 period.videos.push((v.labels.exercise.clone(), v.labels.count, pred, cnt, exact));
             }

@@ -398,13 +398,14 @@ pub fn train_recipe(
     };
     // Ensemble members share the split, the examples' annotations and the normalisation; each has
     // its own initialisation, example draws and shuffling (member 0 uses exactly `p.seed`).
+    let items = items_with(&known);
     let mut members = Vec::with_capacity(p.ensemble.max(1));
     for m in 0..p.ensemble.max(1) as u64 {
-        let ms = p.seed.wrapping_add(m.wrapping_mul(1_000_003));
+        let off = m.wrapping_mul(1_000_003);
+        let ms = p.seed.wrapping_add(off);
         let mut model = Model::init(cfg.clone(), ms)?;
         let mut tp = p.train.clone();
-        tp.seed = p.train.seed.wrapping_add(m.wrapping_mul(1_000_003));
-        let items = items_with(&known);
+        tp.seed = p.train.seed.wrapping_add(off);
         let mut erng = ChaCha8Rng::seed_from_u64(ms ^ 0xe90c);
         let tag0 = if p.ensemble > 1 { format!("member {m} round 0") } else { "round 0".to_string() };
         let r0 = train_epochs(
@@ -423,7 +424,7 @@ pub fn train_recipe(
                 let n_pseudo: usize = pseudo.iter().map(|x| x.len()).sum();
                 let items = items_with(&pseudo);
                 let mut cand = model.snapshot()?;
-                tp.seed = p.train.seed.wrapping_add(m.wrapping_mul(1_000_003)).wrapping_add(round as u64);
+                tp.seed = p.train.seed.wrapping_add(off).wrapping_add(round as u64);
                 let tag = if p.ensemble > 1 { format!("member {m} round {round}") } else { format!("round {round}") };
                 let mut erng = ChaCha8Rng::seed_from_u64(ms ^ 0xe90c ^ round as u64);
                 let r = train_epochs(

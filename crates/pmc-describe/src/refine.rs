@@ -160,7 +160,8 @@ fn first_direction(x: &[f64], d: usize) -> Vec<f64> {
     w
 }
 
-fn flat_frames(seq: &Sequence, a: usize, b: usize) -> Vec<f32> {
+/// Frames [a, b) of a sequence as a row-major (b - a) x 2J signal.
+pub(crate) fn flat_frames(seq: &Sequence, a: usize, b: usize) -> Vec<f32> {
     (a..b).flat_map(|t| seq.frame(t).iter().flat_map(|q| [q[0] as f32, q[1] as f32])).collect()
 }
 
@@ -265,8 +266,7 @@ pub fn peak_count(seq: &Sequence, a: usize, b: usize, p: &RefineParams) -> Optio
         return None;
     }
     let d = seq.num_joints() * 2;
-    let frames: Vec<f32> = (a..b).flat_map(|t| seq.frame(t).iter().flat_map(|q| [q[0] as f32, q[1] as f32])).collect();
-    let x = smooth_centre(&frames, d, p.sigma);
+    let x = smooth_centre(&flat_frames(seq, a, b), d, p.sigma);
     let (period, periodicity) = crate::periodicity_period(&x, d, 8)?;
     let pc = first_component(&x, d);
     let gap = ((p.merge * period as f64) as usize).max(2);
@@ -310,6 +310,24 @@ fn spans_from_extrema(ext: &[usize], len: usize) -> Vec<(usize, usize)> {
         }
     }
     cuts.windows(2).map(|w| (w[0], w[1])).collect()
+}
+
+/// Describes the units of a prepared sequence `seq`: CTC decoding and alignment
+/// ([`crate::pipeline::describe_units`]), then the count refinement unless `refine` is `None`.
+/// The one path of `pmc describe`, the cross-validation and the benchmark.
+pub fn describe_refined(
+    model: &Model,
+    units: &[crate::features::Unit],
+    seq: &Sequence,
+    name: &str,
+    beam: usize,
+    refine: Option<&RefineParams>,
+) -> Result<Description, DescribeError> {
+    let d = crate::pipeline::describe_units(model, units, name, seq.num_frames(), beam)?;
+    match refine {
+        Some(p) => refine_counts(model, units, seq, d, p),
+        None => Ok(d),
+    }
 }
 
 /// Applies the refinement to a CTC description of `seq` (the prepared sequence the units came

@@ -4,9 +4,8 @@
 use super::common;
 use anyhow::{Context as _, Result};
 use pmc_describe::model::Model;
-use pmc_describe::pipeline::describe_units;
 use pmc_describe::recipe::units_for;
-use pmc_describe::refine::{refine_counts, RefineParams};
+use pmc_describe::refine::{describe_refined, RefineParams};
 use pmc_io::Format;
 use pmc_describe::pipeline::Description;
 use pmc_motion::Sequence;
@@ -63,11 +62,7 @@ pub fn describe_sequence(model: &Model, s: &Sequence, beam: usize, refine: Optio
     let name = s.source.name.clone();
     let prep = pmc_describe::features::prepare(s).with_context(|| name.clone())?;
     let units = units_for(&prep, &model.config).with_context(|| name.clone())?;
-    let d = describe_units(model, &units, &name, s.num_frames(), beam)?;
-    Ok(match refine {
-        Some(p) => refine_counts(model, &units, &prep, d, p).with_context(|| name.clone())?,
-        None => d,
-    })
+    describe_refined(model, &units, &prep, &name, beam, refine).with_context(|| name.clone())
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -150,8 +145,7 @@ pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) ->
         let t2 = Instant::now();
         let units = units_for(&prep, &m.config)?;
         let t3 = Instant::now();
-        let d = describe_units(&m, &units, "bench1800", s.num_frames(), 8)?;
-        let d = refine_counts(&m, &units, &prep, d, &RefineParams::default())?;
+        let d = describe_refined(&m, &units, &prep, "bench1800", 8, Some(&RefineParams::default()))?;
         let t4 = Instant::now();
         let total = (t4 - t0).as_secs_f64();
         if total < best.0 {
