@@ -5,7 +5,7 @@ use crate::library::{ConceptLibrary, LearnParams, Occurrence};
 use crate::{Error, Result};
 use pmc_describe::ctc::force_align;
 use pmc_describe::model::Model;
-use pmc_describe::pipeline::{describe_units, model_features, tokens_to_program, Block, Description, Repetition};
+use pmc_describe::pipeline::{model_features, tokens_to_program, Block, Description, Repetition};
 use pmc_describe::recipe::units_for;
 use pmc_motion::{Dataset, Labels, Sequence};
 use pmc_primitives::{ConcreteProgram, ExtractParams};
@@ -22,11 +22,14 @@ pub fn primitives(prepared: &Sequence) -> Result<ConcreteProgram> {
     Ok(pmc_primitives::extract(prepared, &ExtractParams::default())?)
 }
 
-/// Describes a sequence (any source) with a model; `beam` is the prefix-beam width.
+/// Describes a sequence (any source) with a model as `pmc describe` does: CTC decoding with
+/// prefix-beam width `beam`, alignment, then the default count refinement
+/// (`pmc_describe::refine::describe_refined`).
 pub fn describe(model: &Model, seq: &Sequence, beam: usize) -> Result<Description> {
     let prep = prepare(seq)?;
     let units = units_for(&prep, &model.config)?;
-    Ok(describe_units(model, &units, &seq.source.name, seq.num_frames(), beam)?)
+    let p = pmc_describe::refine::RefineParams::default();
+    Ok(pmc_describe::refine::describe_refined(model, &units, &prep, &seq.source.name, beam, Some(&p))?)
 }
 
 /// Forced alignment of a known transcript (one token per repetition) to a sequence: each

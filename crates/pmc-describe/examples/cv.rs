@@ -2,7 +2,7 @@
 //! `cargo run --release -p pmc-describe --example cv -- DATASET [key=value ...] > report.json`
 //! keys: folds, ws, hidden, context (conv|attention), units (primitives|frames|fixed:N), k,
 //! rounds, epochs, patience, lr, wd, dropout, noise, crops, mixes, stretches (a/b/c), mirror (0|1),
-//! baselines (0|1), seed, eval_mixes, ensemble.
+//! baselines (0|1), seed, eval_mixes, ensemble, phase (0|1), phase_hidden, phase_epochs, phase_ratios (a/b: extra variants).
 
 use pmc_describe::cv::{cross_validate, table, CvOptions};
 use pmc_describe::model::{Context, InputKind};
@@ -32,7 +32,7 @@ fn main() {
     p.train.patience = 10;
     p.train.max_epochs = 60;
     p.train.select_by_ned = true;
-    let mut o = CvOptions { folds: 5, eval_mixes: 20, baselines: false, raw_frames: true, seed: 0, verbose: false };
+    let mut o = CvOptions { folds: 5, eval_mixes: 20, baselines: false, raw_frames: true, seed: 0, verbose: false, refine_variants: Vec::new() };
     for kv in &args[1..] {
         let (k, v) = kv.split_once('=').expect("key=value");
         match k {
@@ -66,6 +66,17 @@ fn main() {
             "mirror" => p.augment.mirror = v == "1",
             "seed" => p.seed = v.parse().unwrap(),
             "ensemble" => p.ensemble = v.parse().unwrap(),
+            "phase" => if v == "0" { p.phase = None },
+            "phase_ratios" => {
+                for r in v.split('/') {
+                    let rp = pmc_describe::refine::RefineParams { phase_min_ratio: r.parse().unwrap(), ..Default::default() };
+                    o.refine_variants.push((format!("phase_ratio_{r}"), rp.clone()));
+                    let rt = pmc_describe::refine::RefineParams { phase_whole_sequence: false, ..rp };
+                    o.refine_variants.push((format!("phase_ratio_{r}_territory"), rt));
+                }
+            }
+            "phase_hidden" => if let Some(c) = p.phase.as_mut() { c.hidden = v.parse().unwrap() },
+            "phase_epochs" => if let Some(c) = p.phase.as_mut() { c.epochs = v.parse().unwrap() },
             _ => panic!("unknown key {k}"),
         }
     }

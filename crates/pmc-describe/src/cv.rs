@@ -34,6 +34,9 @@ pub struct CvOptions {
     pub seed: u64,
     /// Log one line per training epoch.
     pub verbose: bool,
+    /// Further refinement settings evaluated on the same trained models, reported under their
+    /// names beside `model` (which uses `RefineParams::default()`).
+    pub refine_variants: Vec<(String, RefineParams)>,
 }
 
 #[derive(Default)]
@@ -192,7 +195,7 @@ pub fn cross_validate(
         return Err(DescribeError::Input(format!("folds must be in 2..={}", videos.len())));
     }
     let mut report = serde_json::json!({"class_agnostic": true,
-        "counting_rule": "count = number of repetitions of the refined program (decoded tokens; a block takes the pose signal's peak count when that is >= 2x its tokens, see refine); exercise = majority token; model_ctc_only = without the refinement"});
+        "counting_rule": "count = number of repetitions of the refined program (decoded tokens; a block takes the pose signal's peak count when that is >= 2x its tokens, then, for a one-block program, the mean of its count and the learnt phase counter's count of the sequence when they differ by >= 1.5x, see refine); exercise = majority token; model_no_phase = the refinement without the phase counter; model_ctc_only = without the refinement"});
     let mut rng = ChaCha8Rng::seed_from_u64(o.seed ^ 0xf01d);
     let mut idx: Vec<usize> = (0..videos.len()).collect();
     idx.shuffle(&mut rng);
@@ -208,6 +211,7 @@ pub fn cross_validate(
         variants.push(("raw_frames", InputKind::Frames));
     }
     let mut accs: BTreeMap<&str, Acc> = BTreeMap::new();
+    let mut extra: BTreeMap<String, Acc> = BTreeMap::new();
     let mut period = Acc::default();
     let mut train_s = Vec::new();
     // Units of every video under every augmentation variant, extracted once (a fold's training
@@ -232,6 +236,10 @@ pub fn cross_validate(
             p.input = *kind;
             p.seed = base.seed + fold as u64;
             p.train.seed = p.seed;
+            if *kind != base.input {
+                // The baselines are the network alone: no phase counter.
+                p.phase = None;
+            }
             let cache: Vec<Cached> = tr_idx.iter().map(|&i| caches[vi][i].clone()).collect();
             let (model, rep) = train_recipe(&tr, Some(&cache), concepts, &p, &mut |tag, l| {
                 if o.verbose {
@@ -244,6 +252,29 @@ pub fn cross_validate(
             if vi == 0 {
                 // The network's own counts, without the refinement (for the report).
                 eval_model(&model, &held, &mixes, accs.entry("model_ctc_only").or_default(), None)?;
+                for (vname, rp) in &o.refine_variants {
+                    eval_model(&model, &held, &mixes, extra.entry(vname.clone()).or_default(), Some(rp))?;
+                }
+                if model.phase().is_some() {
+                    // The refinement without the phase counter.
+                    let np = RefineParams { phase_weight: 0.0, ..RefineParams::default() };
+                    eval_model(&model, &held, &mixes, accs.entry("model_no_phase").or_default(), Some(&np))?;
+                    let all = RefineParams { phase_max_blocks: 0, ..RefineParams::default() };
+                    eval_model(&model, &held, &mixes, accs.entry("model_phase_all").or_default(), Some(&all))?;
+                    // The phase counter alone on each whole video (exercise from the network).
+                    if let Some(ph) = model.phase() {
+                        let a = accs.entry("phase_only").or_default();
+                        for v in &held {
+                            let pred = ph.predict(v.seq)?;
+                            let (_, _, total) = crate::phase::phase_count(&pred, 0, pred.len(), ph.config.threshold);
+                            let (_, d) = describe_prepared(&model, v.seq, None)?;
+                            let ex = majority(&d.tokens()).unwrap_or_default();
+                            let n = total.round() as usize;
+                            a.videos.push((v.labels.exercise.clone(), v.labels.count, ex, n, false));
+                            a.names.push(v.seq.source.name.clone());
+                        }
+                    }
+                }
             }
         }
         if o.baselines {
@@ -272,6 +303,9 @@ pub fn cross_validate(
     for (name, acc) in &accs {
         report[*name] = summarise(acc);
     }
+    for (name, acc) in &extra {
+        report[name.as_str()] = summarise(acc);
+    }
     if o.baselines {
         report["periodicity"] = serde_json::json!({"overall": counting(&period.videos), "per_concept": per_type(&period.videos)});
     }
@@ -287,7 +321,12 @@ pub fn cross_validate(
 pub fn table(report: &serde_json::Value) -> String {
     let mut s = String::new();
     s += &format!("{:<14} {:>6} {:>6} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}\n", "variant", "MAE", "OBO", "ExAcc", "SeqAcc", "NormED", "mAP.3", "mAP.5", "mAP.7");
-    for name in ["model", "model_ctc_only", "raw_frames", "periodicity"] {
+    let fixed = ["model", "model_no_phase", "model_phase_all", "phase_only", "model_ctc_only", "raw_frames", "periodicity"];
+    let mut names: Vec<&str> = fixed.to_vec();
+    if let Some(o) = report.as_object() {
+        names.extend(o.iter().filter(|(k, v)| !fixed.contains(&k.as_str()) && v.get("overall").is_some()).map(|(k, _)| k.as_str()));
+    }
+    for name in names {
         let Some(r) = report.get(name) else { continue };
         let o = &r["overall"];
         let f = |v: &serde_json::Value| v.as_f64().map(|x| format!("{x:.3}")).unwrap_or_else(|| "-".into());

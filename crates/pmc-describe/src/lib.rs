@@ -14,6 +14,7 @@ pub mod cv;
 pub mod features;
 pub mod metrics;
 pub mod model;
+pub mod phase;
 pub mod pipeline;
 pub mod recipe;
 pub mod refine;

@@ -57,6 +57,10 @@ pub struct ModelConfig {
     /// probabilities are averaged. Member i > 0's tensors are saved with the prefix `member{i}.`.
     #[serde(default = "one")]
     pub members: usize,
+    /// The learnt phase counter's hyper-parameters when the model has one ([`crate::phase`]);
+    /// its tensors are saved with the prefix `phase.`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phase: Option<crate::phase::PhaseConfig>,
 }
 
 fn one() -> usize {
@@ -77,6 +81,7 @@ impl ModelConfig {
             extract: None,
             notes: BTreeMap::new(),
             members: 1,
+            phase: None,
         }
     }
 
@@ -157,6 +162,8 @@ pub struct Model {
     device: Device,
     /// Members 1.. of an ensemble (each a single network with `members == 1`).
     extra: Vec<Model>,
+    /// The learnt phase counter (present exactly when `config.phase` is).
+    phase: Option<crate::phase::PhaseCounter>,
 }
 
 impl Model {
@@ -216,7 +223,7 @@ impl Model {
             let t = Tensor::from_vec(data, shape.as_slice(), &device).map_err(me)?;
             params.insert(name, Var::from_tensor(&t).map_err(me)?);
         }
-        Ok(Model { config, params, device, extra: Vec::new() })
+        Ok(Model { config, params, device, extra: Vec::new(), phase: None })
     }
 
     /// An ensemble of trained networks of one config (concepts, features, normalisation and
@@ -238,6 +245,18 @@ impl Model {
         Ok(first)
     }
 
+    /// Attaches a trained phase counter (recorded in the config).
+    pub fn with_phase(mut self, phase: crate::phase::PhaseCounter) -> Model {
+        self.config.phase = Some(phase.config.clone());
+        self.phase = Some(phase);
+        self
+    }
+
+    /// The learnt phase counter, when the model has one.
+    pub fn phase(&self) -> Option<&crate::phase::PhaseCounter> {
+        self.phase.as_ref()
+    }
+
     /// Number of networks (1 for a single model).
     pub fn num_members(&self) -> usize {
         1 + self.extra.len()
@@ -256,10 +275,14 @@ impl Model {
         let mut extra = Vec::new();
         for i in 1..config.members {
             let params = Self::params_from(&single, &tensors, &format!("member{i}."))?;
-            extra.push(Model { config: single.clone(), params, device: device.clone(), extra: Vec::new() });
+            extra.push(Model { config: single.clone(), params, device: device.clone(), extra: Vec::new(), phase: None });
         }
         let params = Self::params_from(&config, &tensors, "")?;
-        Ok(Model { config, params, device, extra })
+        let phase = match &config.phase {
+            Some(pc) => Some(crate::phase::PhaseCounter::from_tensors(pc.clone(), crate::features::J, &tensors)?),
+            None => None,
+        };
+        Ok(Model { config, params, device, extra, phase })
     }
 
     /// The tensors `prefix + name` of one network, shapes and values checked.
@@ -303,6 +326,9 @@ impl Model {
         for (i, m) in self.extra.iter().enumerate() {
             map.extend(m.params.iter().map(|(k, v)| (format!("member{}.{k}", i + 1), v.as_tensor().clone())));
         }
+        if let Some(ph) = &self.phase {
+            map.extend(ph.tensors());
+        }
         let tmp = dir.join("model.safetensors.tmp");
         candle_core::safetensors::save(&map, &tmp).map_err(me)?;
         std::fs::rename(&tmp, dir.join("model.safetensors")).map_err(io)?;
@@ -336,7 +362,8 @@ impl Model {
             params.insert(k.clone(), Var::from_tensor(&v.as_tensor().copy().map_err(me)?).map_err(me)?);
         }
         let extra = self.extra.iter().map(|m| m.snapshot()).collect::<Result<Vec<_>, _>>()?;
-        Ok(Model { config: self.config.clone(), params, device: self.device.clone(), extra })
+        let phase = self.phase.as_ref().map(|p| p.snapshot()).transpose()?;
+        Ok(Model { config: self.config.clone(), params, device: self.device.clone(), extra, phase })
     }
 
     fn p(&self, n: &str) -> &Tensor {

@@ -274,6 +274,11 @@ pub struct RecipeParams {
     /// the 5-fold CV, 3 members lowered the mean MAE (0.460 -> 0.420) but also OBO (0.333 ->
     /// 0.283) and mAP, at three times the training and network time.
     pub ensemble: usize,
+    /// The learnt phase counter ([`crate::phase`]), trained on every training video's annotated
+    /// repetitions after the network (its seed is offset by `seed`); None: no phase counter.
+    /// Only with full annotations: with `singles_per_concept` the unannotated repetitions would
+    /// be taught as rest, so none is trained.
+    pub phase: Option<crate::phase::PhaseConfig>,
 }
 
 impl Default for RecipeParams {
@@ -291,6 +296,7 @@ impl Default for RecipeParams {
             train: TrainParams::default(),
             seed: 0,
             ensemble: 1,
+            phase: Some(crate::phase::PhaseConfig::default()),
         }
     }
 }
@@ -305,6 +311,9 @@ pub struct RecipeReport {
     pub best_epochs: Vec<usize>,
     pub seconds: f64,
     pub cache_seconds: f64,
+    /// Seconds spent training the phase counter (0 when none).
+    #[serde(default)]
+    pub phase_seconds: f64,
 }
 
 /// Trains a model on prepared, labelled videos with the recipe. `cache`: the output of
@@ -395,6 +404,7 @@ pub fn train_recipe(
         best_epochs: Vec::new(),
         seconds: 0.0,
         cache_seconds,
+        phase_seconds: 0.0,
     };
     // Ensemble members share the split, the examples' annotations and the normalisation; each has
     // its own initialisation, example draws and shuffling (member 0 uses exactly `p.seed`).
@@ -447,7 +457,19 @@ pub fn train_recipe(
         members.push(model);
     }
     let first = members.remove(0);
-    let model = Model::ensemble(first, members)?;
+    let mut model = Model::ensemble(first, members)?;
+    if let (Some(pc), None) = (&p.phase, p.singles_per_concept) {
+        let t0 = std::time::Instant::now();
+        let mut pc = pc.clone();
+        pc.seed = pc.seed.wrapping_add(p.seed);
+        let data: Vec<(&Sequence, &[(usize, usize)])> = videos.iter().map(|(s, l)| (s, l.cycles.as_slice())).collect();
+        let log = EpochLog { epoch: 0, train_loss: 0.0, val_loss: f64::NAN, val_ned: f64::NAN, seconds: 0.0 };
+        let ph = crate::phase::train_phase(&data, &pc, &mut |e, loss| {
+            progress("phase", &EpochLog { epoch: e, train_loss: loss, seconds: t0.elapsed().as_secs_f64(), ..log.clone() })
+        })?;
+        model = model.with_phase(ph);
+        report.phase_seconds = t0.elapsed().as_secs_f64();
+    }
     report.seconds = start.elapsed().as_secs_f64();
     Ok((model, report))
 }

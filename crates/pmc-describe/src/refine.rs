@@ -29,8 +29,14 @@
 //!    `min_count`, autocorrelation at the period >= `min_periodicity`), it becomes one block of
 //!    the concept with the largest summed posterior, score = that concept's mean posterior.
 //!
-//! The network's own counts are kept whenever it found at least 1 / `factor` of the peaks, so
-//! refinement only ever adds repetitions where the network clearly missed them.
+//! 6. **Phase step** (models with a learnt phase counter, [`crate::phase`]): a description of one
+//!    block takes round((count + phase count) / 2), the phase count taken over the whole sequence,
+//!    when the two differ by at least `phase_min_ratio` (1.5); its repetitions are then a uniform
+//!    split in phase of the active frames. Descriptions of several blocks are left as they are.
+//!
+//! Steps 1-5 keep the network's own counts whenever it found at least 1 / `factor` of the peaks,
+//! so they only ever add repetitions where the network clearly missed them; step 6 can also lower
+//! a count.
 
 use crate::model::Model;
 use crate::pipeline::{model_features, Block, Description, Repetition};
@@ -71,11 +77,34 @@ pub struct RefineParams {
     /// 1800-frame benchmark goes from 34.6 to 42 ms.
     #[serde(default)]
     pub grow_amplitude: f64,
+    /// Weight of the learnt phase counter's count ([`crate::phase`]) in a block's final count:
+    /// round((1 - w) x block count + w x phase count); 0 = off (`pmc describe --no-phase`), and
+    /// off for a model without a phase counter. At 0.5 (the default, with the three settings
+    /// below) the 5-fold CV over seeds 0-2 measured mean MAE 0.452 -> 0.376, OBO 0.347 -> 0.397,
+    /// mix NormED 0.571 -> 0.562, mix mAP@0.5 0.184 -> 0.179 (crate README); the synthesis round
+    /// trip lost about 4 exact programs in 100 (synthesised squats are under-counted by it).
+    #[serde(default)]
+    pub phase_weight: f64,
+    /// The phase step applies only to programs of at most this many blocks (0 = any). At 1 (the
+    /// default) a multi-exercise description keeps its counts and spans: applied to every block
+    /// (over its territory) it raised the mixes' NormED (0.571 -> 0.606) and halved their mAP@0.5.
+    #[serde(default)]
+    pub phase_max_blocks: usize,
+    /// The phase step changes a block's count only when the phase count and the block's count
+    /// differ by at least this factor (the larger over the smaller; <= 1 = always). Default 1.5;
+    /// 1 and 2 measured within noise of it (mean MAE 0.379 / 0.388, OBO 0.397 / 0.384).
+    #[serde(default)]
+    pub phase_min_ratio: f64,
+    /// For a program of one block, the phase counter counts the whole sequence instead of the
+    /// block's territory (the network often covers only part of what it under-detects): mean MAE
+    /// 0.376 against 0.405 over the territory (ratio 1.5, seeds 0-2).
+    #[serde(default)]
+    pub phase_whole_sequence: bool,
 }
 
 impl Default for RefineParams {
     fn default() -> Self {
-        RefineParams { factor: 2.0, min_count: 2, prominence: 0.4, merge: 0.5, sigma: 2.0, min_periodicity: 0.3, extend: 1.0, min_block: 0, grow_amplitude: 0.5 }
+        RefineParams { factor: 2.0, min_count: 2, prominence: 0.4, merge: 0.5, sigma: 2.0, min_periodicity: 0.3, extend: 1.0, min_block: 0, grow_amplitude: 0.5, phase_weight: 0.5, phase_max_blocks: 1, phase_min_ratio: 1.5, phase_whole_sequence: true }
     }
 }
 
@@ -98,6 +127,20 @@ pub struct PeakCount {
 /// Gaussian smoothing along time of a T x D row-major signal, then mean removal per dimension.
 pub(crate) fn smooth_centre(frames: &[f32], d: usize, sigma: f64) -> Vec<f64> {
     let t = frames.len() / d;
+    let mut x = smooth_signal(frames, d, sigma);
+    for k in 0..d {
+        let m = (0..t).map(|i| x[i * d + k]).sum::<f64>() / t.max(1) as f64;
+        for i in 0..t {
+            x[i * d + k] -= m;
+        }
+    }
+    x
+}
+
+/// Gaussian smoothing along time of a T x D row-major signal (the kernel renormalised at the
+/// ends), without mean removal.
+pub(crate) fn smooth_signal(frames: &[f32], d: usize, sigma: f64) -> Vec<f64> {
+    let t = frames.len() / d;
     let r = (3.0 * sigma).ceil().max(1.0) as usize;
     let w: Vec<f64> = (0..=2 * r).map(|k| (-((k as f64 - r as f64).powi(2)) / (2.0 * sigma * sigma).max(1e-9)).exp()).collect();
     let mut x = vec![0.0f64; t * d];
@@ -112,12 +155,6 @@ pub(crate) fn smooth_centre(frames: &[f32], d: usize, sigma: f64) -> Vec<f64> {
                 }
             }
             x[i * d + k] = s / ws;
-        }
-    }
-    for k in 0..d {
-        let m = (0..t).map(|i| x[i * d + k]).sum::<f64>() / t.max(1) as f64;
-        for i in 0..t {
-            x[i * d + k] -= m;
         }
     }
     x
@@ -363,11 +400,12 @@ pub fn refine_counts(
             return Ok(desc);
         }
         let block = Block { concept, count: reps.len(), start_frame: reps[0].start_frame, end_frame: reps[reps.len() - 1].end_frame, repetitions: reps };
-        return Ok(Description { program: vec![block], ..desc });
+        let program = phase_adjust(model, seq, vec![(block, (0, t_n))], p)?;
+        return Ok(Description { program, ..desc });
     }
     let desc = Description { program: absorb_short_blocks(desc.program, p.min_block), ..desc };
     let n = desc.program.len();
-    let mut out = Vec::with_capacity(n);
+    let mut out: Vec<(Block, (usize, usize))> = Vec::with_capacity(n);
     for i in 0..n {
         let b = &desc.program[i];
         let lo_n = if i == 0 { 0 } else { (desc.program[i - 1].end_frame + b.start_frame) / 2 };
@@ -384,21 +422,64 @@ pub fn refine_counts(
                     .map(|(s, e)| Repetition { start_frame: lo + s, end_frame: lo + e, score })
                     .collect();
                 if reps.is_empty() {
-                    out.push(b.clone());
+                    out.push((b.clone(), (lo, hi)));
                     continue;
                 }
-                out.push(Block {
-                    concept: b.concept.clone(),
-                    count: reps.len(),
-                    start_frame: reps[0].start_frame,
-                    end_frame: reps[reps.len() - 1].end_frame,
-                    repetitions: reps,
-                });
+                out.push((
+                    Block {
+                        concept: b.concept.clone(),
+                        count: reps.len(),
+                        start_frame: reps[0].start_frame,
+                        end_frame: reps[reps.len() - 1].end_frame,
+                        repetitions: reps,
+                    },
+                    (lo, hi),
+                ));
             }
-            _ => out.push(b.clone()),
+            _ => out.push((b.clone(), (lo, hi))),
         }
     }
-    Ok(Description { program: out, ..desc })
+    let program = phase_adjust(model, seq, out, p)?;
+    Ok(Description { program, ..desc })
+}
+
+/// The phase step of the refinement: each block's count becomes round((1 - w) x its count + w x
+/// the phase counter's count of its territory) (w = `p.phase_weight`, at least 1 repetition); a
+/// block whose count changes gets its repetitions from a uniform split of the territory's
+/// active frames in phase ([`crate::phase::phase_spans`]). Without a phase counter, or at w = 0,
+/// the blocks are returned as they are.
+fn phase_adjust(model: &Model, seq: &Sequence, blocks: Vec<(Block, (usize, usize))>, p: &RefineParams) -> Result<Vec<Block>, DescribeError> {
+    let w = p.phase_weight;
+    let ph = match model.phase() {
+        Some(ph) if w > 0.0 && !blocks.is_empty() && (p.phase_max_blocks == 0 || blocks.len() <= p.phase_max_blocks) => ph,
+        _ => return Ok(blocks.into_iter().map(|(b, _)| b).collect()),
+    };
+    let pred = ph.predict(seq)?;
+    let whole = p.phase_whole_sequence && blocks.len() == 1;
+    let mut out = Vec::with_capacity(blocks.len());
+    for (b, (lo, hi)) in blocks {
+        let (lo, hi) = if whole { (0, pred.len()) } else { (lo, hi) };
+        let (active, cum, total) = crate::phase::phase_count(&pred, lo, hi, ph.config.threshold);
+        let n = (((1.0 - w) * b.count as f64 + w * total).round() as usize).max(1);
+        let ratio = (b.count as f64).max(total) / (b.count as f64).min(total).max(1e-9);
+        if n == b.count || active.len() < n || (p.phase_min_ratio > 1.0 && ratio < p.phase_min_ratio) {
+            out.push(b);
+            continue;
+        }
+        let score = b.repetitions.iter().map(|r| r.score).sum::<f64>() / b.repetitions.len().max(1) as f64;
+        let reps: Vec<Repetition> = crate::phase::phase_spans(&active, &cum, total, n)
+            .into_iter()
+            .map(|(s, e)| Repetition { start_frame: s, end_frame: e, score })
+            .collect();
+        out.push(Block {
+            concept: b.concept,
+            count: reps.len(),
+            start_frame: reps[0].start_frame,
+            end_frame: reps[reps.len() - 1].end_frame,
+            repetitions: reps,
+        });
+    }
+    Ok(out)
 }
 
 /// Absorbs every block of fewer than `min_reps` repetitions that has a neighbouring block: its

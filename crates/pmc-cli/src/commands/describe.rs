@@ -32,6 +32,11 @@ pub struct Args {
     /// takes the peak count; see pmc-describe's `refine`).
     #[arg(long)]
     pub no_refine: bool,
+    /// No phase step: keep the refinement's count instead of averaging it with the model's learnt
+    /// phase counter (applied by default to a description of one block; see pmc-describe's
+    /// `phase`).
+    #[arg(long)]
+    pub no_phase: bool,
     /// Video input: only look inside this pixel rectangle x,y,w,h.
     #[arg(long, value_parser = super::pose::parse_roi, help_heading = "Video input")]
     pub roi: Option<pmc_pose::Roi>,
@@ -89,7 +94,10 @@ pub fn run(a: Args) -> Result<()> {
             eprintln!("pmc: skipped {name}: no joint is detected in any of the {} frames", s.num_frames());
             continue;
         }
-        let refine = RefineParams::default();
+        let mut refine = RefineParams::default();
+        if a.no_phase {
+            refine.phase_weight = 0.0;
+        }
         let d = describe_sequence(&model, s, a.beam, (!a.no_refine).then_some(&refine))?;
         if a.json {
             println!("{}", serde_json::to_string(&d)?);
@@ -105,7 +113,8 @@ pub fn run(a: Args) -> Result<()> {
 /// `pmc bench describe`: one 1800-frame sequence (RepCount videos concatenated, or simulated when
 /// the dataset is absent) written to a sequence JSON file, then, on this one thread, the best of
 /// `repeat` runs of: load the model, read the file, preprocess, extract primitives, network,
-/// prefix-beam decoding, forced alignment, count refinement.
+/// prefix-beam decoding, forced alignment, count refinement with the phase step forced on every
+/// block (by default it runs only on one-block descriptions; forcing it gives the worst case).
 pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) -> Result<()> {
     const FRAMES: usize = 1800;
     let dir = dataset.unwrap_or_else(|| PathBuf::from("../shared/data/repcount_dev"));
@@ -145,7 +154,8 @@ pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) ->
         let t2 = Instant::now();
         let units = units_for(&prep, &m.config)?;
         let t3 = Instant::now();
-        let d = describe_refined(&m, &units, &prep, "bench1800", 8, Some(&RefineParams::default()))?;
+        let worst = RefineParams { phase_max_blocks: 0, ..RefineParams::default() };
+        let d = describe_refined(&m, &units, &prep, "bench1800", 8, Some(&worst))?;
         let t4 = Instant::now();
         let total = (t4 - t0).as_secs_f64();
         if total < best.0 {
@@ -160,7 +170,7 @@ pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) ->
     println!("  model load  {:.1} ms", best.1 * 1e3);
     println!("  read+prep   {:.1} ms  (NPY file, common preprocessing)", best.2 * 1e3);
     println!("  primitives  {:.1} ms  ({k} units)", best.3 * 1e3);
-    println!("  net+decode+align+refine {:.1} ms", best.4 * 1e3);
+    println!("  net+decode+align+refine {:.1} ms  (phase step forced on every block)", best.4 * 1e3);
     println!("  program     {}", d.program_text(seq.fps));
     Ok(())
 }

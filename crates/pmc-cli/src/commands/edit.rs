@@ -44,6 +44,9 @@ pub struct Args {
     /// Describe the input with the network's counts only (as `pmc describe --no-refine`).
     #[arg(long)]
     pub no_refine: bool,
+    /// Describe without the phase step (as `pmc describe --no-phase`).
+    #[arg(long)]
+    pub no_phase: bool,
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
     /// Render before (left) and after (right) side by side.
@@ -85,7 +88,10 @@ pub fn run(a: Args) -> Result<()> {
         let model = load_model(&a.model)?
             .ok_or_else(|| anyhow!("no description model (models/default or --model DIR); use --use-labels for labelled input"))?;
         // As `pmc describe` (count refinement included unless --no-refine).
-        let refine = pmc_describe::refine::RefineParams::default();
+        let mut refine = pmc_describe::refine::RefineParams::default();
+        if a.no_phase {
+            refine.phase_weight = 0.0;
+        }
         super::describe::describe_sequence(&model, seq, a.beam, (!a.no_refine).then_some(&refine))?
     };
     let mut tl = Timeline::new(&cp, &desc);

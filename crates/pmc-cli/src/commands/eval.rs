@@ -81,7 +81,7 @@ fn run_describe(a: DescribeArgs) -> Result<()> {
             let mut p = a.opts.params();
             p.seed = a.opts.seed + k;
             p.train.seed = p.seed;
-            let o = CvOptions { folds: a.folds, eval_mixes: a.eval_mixes, baselines: a.baselines, raw_frames: a.baselines, seed: p.seed, verbose: a.opts.verbose };
+            let o = CvOptions { folds: a.folds, eval_mixes: a.eval_mixes, baselines: a.baselines, raw_frames: a.baselines, seed: p.seed, verbose: a.opts.verbose, refine_variants: Vec::new() };
             if a.seeds > 1 {
                 eprintln!("seed {} ({} of {})", p.seed, k + 1, a.seeds);
             }

@@ -8,7 +8,8 @@
 //! real reference repetitions and controlled cases come from the held-out videos.
 
 use anyhow::{anyhow, bail, Context, Result};
-use pmc_concepts::describe::{describe, learn_from_dataset, spans};
+use pmc_concepts::describe::{learn_from_dataset, spans};
+use pmc_describe::refine::RefineParams;
 use pmc_concepts::{ConceptLibrary, LearnParams};
 use pmc_describe::model::Model;
 use pmc_eval::classifier::{train, Classifier, ClassifierConfig, TrainOptions};
@@ -184,10 +185,11 @@ pub fn run_synthesis(a: SynthesisArgs) -> Result<()> {
                 continue;
             }
             let name = it.sequence.source.name.clone();
-            let d = match describe(&model, &it.sequence, 8) {
+            // The description `pmc describe` gives (CTC decoding plus the count refinement).
+            let d = match super::describe::describe_sequence(&model, &it.sequence, 8, Some(&RefineParams::default())) {
                 Ok(d) => d,
                 Err(e) => {
-                    skipped.push(format!("{name}: {e}"));
+                    skipped.push(format!("{e:#}"));
                     continue;
                 }
             };

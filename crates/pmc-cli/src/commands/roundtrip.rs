@@ -47,6 +47,9 @@ pub struct Args {
     /// Describe with the network's counts only (as `pmc describe --no-refine`).
     #[arg(long)]
     pub no_refine: bool,
+    /// Describe without the phase step (as `pmc describe --no-phase`).
+    #[arg(long)]
+    pub no_phase: bool,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -57,7 +60,10 @@ pub fn run(a: Args) -> Result<()> {
         return Err(anyhow!("the library and the description model share no concept"));
     }
     let tmp = tempdir()?;
-    let refine = pmc_describe::refine::RefineParams::default();
+    let mut refine = pmc_describe::refine::RefineParams::default();
+    if a.no_phase {
+        refine.phase_weight = 0.0;
+    }
     let opts = RoundTripOptions {
         programs: a.programs,
         seed: a.seed,
