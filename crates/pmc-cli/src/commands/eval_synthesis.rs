@@ -19,8 +19,6 @@ use pmc_motion::Dataset;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-const DESCRIBE_CONFIG: &str = include_str!(concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/default/config.json"));
-const DESCRIBE_WEIGHTS: &[u8] = include_bytes!(concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/default/model.safetensors"));
 
 /// The bundled classifier directory: `models/classifier` under the current directory if present,
 /// else the one of the source tree this binary was built from.
@@ -45,7 +43,9 @@ pub struct SynthesisArgs {
     #[arg(long)]
     pub classifier: Option<PathBuf>,
     /// Description model giving the held-out videos' programs and timing for controlled
-    /// synthesis; default: the bundled models/default.
+    /// synthesis; default: one trained here with `pmc train`'s default recipe on the training
+    /// videos of the split (about a minute; the bundled models/default saw the held-out videos,
+    /// pass `--model models/default` to use it anyway).
     #[arg(long)]
     pub model: Option<PathBuf>,
     #[arg(long, default_value_t = 20)]
@@ -124,11 +124,23 @@ pub fn run_train(a: TrainClassifierArgs) -> Result<()> {
     Ok(())
 }
 
-fn load_model(p: &Option<PathBuf>) -> Result<Model> {
-    Ok(match p {
-        Some(d) => Model::load_dir(d).map_err(|e| anyhow!("{e}"))?,
-        None => Model::from_bytes(DESCRIBE_CONFIG, DESCRIBE_WEIGHTS).map_err(|e| anyhow!("bundled description model: {e}"))?,
-    })
+/// `pmc train`'s default recipe on the training videos of the split.
+fn train_split_model(train_ds: &Dataset, seed: u64) -> Result<(Model, String)> {
+    #[derive(clap::Parser)]
+    struct Defaults {
+        #[command(flatten)]
+        opts: super::train::RecipeOpts,
+    }
+    let mut opts = <Defaults as clap::Parser>::try_parse_from(["pmc"]).map_err(|e| anyhow!("{e}"))?.opts;
+    opts.seed = seed;
+    let (videos, concepts) = super::train::labelled_videos(train_ds)?;
+    let (model, rep) = pmc_describe::recipe::train_recipe(&videos, None, &concepts, &opts.params(), &mut |_, _| {})?;
+    let note = format!(
+        "description model: trained here with pmc train's default recipe (seed {seed}) on the {} training videos of the split",
+        videos.len()
+    );
+    eprintln!("description model trained in {:.1} s", rep.seconds);
+    Ok((model, note))
 }
 
 fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
@@ -178,8 +190,14 @@ pub fn run_synthesis(a: SynthesisArgs) -> Result<()> {
     let t0 = Instant::now();
     let mut cases = Vec::new();
     let mut skipped = Vec::new();
+    let mut model_note = String::from("description model: none (--no-controlled)");
     if !a.no_controlled {
-        let model = load_model(&a.model)?;
+        let (model, note) = match &a.model {
+            Some(d) => (Model::load_dir(d).map_err(|e| anyhow!("{e}"))?, format!("description model: {} (given; if it saw the held-out videos, the controlled rows are optimistic)", d.display())),
+            None => train_split_model(&subset(&ds, &is_test, false), a.seed)?,
+        };
+        eprintln!("{note} [{:.1} s]", t0.elapsed().as_secs_f64());
+        model_note = note;
         for (i, it) in ds.items.iter().enumerate() {
             if !is_test[i] {
                 continue;
@@ -215,6 +233,7 @@ pub fn run_synthesis(a: SynthesisArgs) -> Result<()> {
     let notes = vec![
         format!("Split: per exercise every {}th video held out: {} training videos ({} repetitions), {} held-out videos ({} repetitions): {}.", a.split_every, sp.train.len(), tr.len(), sp.test.len(), te.len(), sp.test.join(", ")),
         lib_note,
+        model_note,
         format!("Controlled synthesis: {} held-out videos described by the description model (program + per-repetition timing){}.", cases.len(), if skipped.is_empty() { String::new() } else { format!("; skipped: {}", skipped.join("; ")) }),
         format!("{} runs, seed {}; mean ± 95% interval (1.96 std / sqrt(runs)).", a.runs, a.seed),
     ];
