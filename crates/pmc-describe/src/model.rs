@@ -155,6 +155,25 @@ fn me(e: candle_core::Error) -> DescribeError {
     DescribeError::Model(e.to_string())
 }
 
+/// The saved tensor `name` as an f32 variable: present, of `shape`, all values finite (else a
+/// one-line error naming the tensor).
+pub(crate) fn checked_var(
+    tensors: &std::collections::HashMap<String, Tensor>,
+    name: &str,
+    shape: &[usize],
+) -> Result<Var, DescribeError> {
+    let t = tensors.get(name).ok_or_else(|| DescribeError::Model(format!("weights lack tensor '{name}'")))?;
+    if t.dims() != shape {
+        return Err(DescribeError::Model(format!("tensor '{name}' has shape {:?}, expected {shape:?}", t.dims())));
+    }
+    let t = t.to_dtype(DType::F32).map_err(me)?;
+    let vals: Vec<f32> = t.flatten_all().map_err(me)?.to_vec1().map_err(me)?;
+    if vals.iter().any(|v| !v.is_finite()) {
+        return Err(DescribeError::Model(format!("tensor '{name}' has non-finite values")));
+    }
+    Var::from_tensor(&t).map_err(me)
+}
+
 /// The network: named parameters plus its config; an ensemble holds its other members too.
 pub struct Model {
     pub config: ModelConfig,
@@ -293,17 +312,8 @@ impl Model {
     ) -> Result<BTreeMap<String, Var>, DescribeError> {
         let mut params = BTreeMap::new();
         for (name, shape) in Self::shapes(config) {
-            let name = format!("{prefix}{name}");
-            let t = tensors.get(&name).ok_or_else(|| DescribeError::Model(format!("weights lack tensor '{name}'")))?;
-            if t.dims() != shape.as_slice() {
-                return Err(DescribeError::Model(format!("tensor '{name}' has shape {:?}, expected {shape:?}", t.dims())));
-            }
-            let t = t.to_dtype(DType::F32).map_err(me)?;
-            let vals: Vec<f32> = t.flatten_all().map_err(me)?.to_vec1().map_err(me)?;
-            if vals.iter().any(|v| !v.is_finite()) {
-                return Err(DescribeError::Model(format!("tensor '{name}' has non-finite values")));
-            }
-            params.insert(name.trim_start_matches(prefix).to_string(), Var::from_tensor(&t).map_err(me)?);
+            let v = checked_var(tensors, &format!("{prefix}{name}"), &shape)?;
+            params.insert(name, v);
         }
         Ok(params)
     }

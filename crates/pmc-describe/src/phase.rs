@@ -15,7 +15,7 @@
 //! input noise; a fixed number of epochs (no early stopping).
 
 use crate::DescribeError;
-use candle_core::{DType, Device, Tensor, Var};
+use candle_core::{Device, Tensor, Var};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use pmc_motion::Sequence;
 use rand::seq::SliceRandom;
@@ -129,17 +129,8 @@ impl PhaseCounter {
         Self::validate(&config)?;
         let mut params = BTreeMap::new();
         for (name, shape) in Self::shapes(&config, Self::input_dim(&config, joints)) {
-            let full = format!("{PREFIX}{name}");
-            let t = tensors.get(&full).ok_or_else(|| DescribeError::Model(format!("weights lack tensor '{full}'")))?;
-            if t.dims() != shape.as_slice() {
-                return Err(DescribeError::Model(format!("tensor '{full}' has shape {:?}, expected {shape:?}", t.dims())));
-            }
-            let t = t.to_dtype(DType::F32).map_err(me)?;
-            let vals: Vec<f32> = t.flatten_all().map_err(me)?.to_vec1().map_err(me)?;
-            if vals.iter().any(|v| !v.is_finite()) {
-                return Err(DescribeError::Model(format!("tensor '{full}' has non-finite values")));
-            }
-            params.insert(name, Var::from_tensor(&t).map_err(me)?);
+            let v = crate::model::checked_var(tensors, &format!("{PREFIX}{name}"), &shape)?;
+            params.insert(name, v);
         }
         Ok(PhaseCounter { config, params })
     }
