@@ -81,7 +81,7 @@ pub struct RefineParams {
     /// round((1 - w) x block count + w x phase count); 0 = off (`pmc describe --no-phase`), and
     /// off for a model without a phase counter. At 0.5 (the default, with the three settings
     /// below) the 5-fold CV over seeds 0-2 measured mean MAE 0.452 -> 0.376, OBO 0.347 -> 0.397,
-    /// mix NormED 0.571 -> 0.562, mix mAP@0.5 0.184 -> 0.179 (crate README); the synthesis round
+    /// mix NormED 0.571 -> 0.563, mix mAP@0.5 0.184 -> 0.179 (crate README); the synthesis round
     /// trip lost about 4 exact programs in 100 (synthesised squats are under-counted by it).
     #[serde(default)]
     pub phase_weight: f64,
