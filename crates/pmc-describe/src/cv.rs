@@ -210,8 +210,7 @@ pub fn cross_validate(
     if o.baselines && o.raw_frames {
         variants.push(("raw_frames", InputKind::Frames));
     }
-    let mut accs: BTreeMap<&str, Acc> = BTreeMap::new();
-    let mut extra: BTreeMap<String, Acc> = BTreeMap::new();
+    let mut accs: BTreeMap<String, Acc> = BTreeMap::new();
     let mut period = Acc::default();
     let mut train_s = Vec::new();
     // Units of every video under every augmentation variant, extracted once (a fold's training
@@ -248,31 +247,32 @@ pub fn cross_validate(
             })?;
             train_s.push(serde_json::json!({"variant": name, "fold": fold, "seconds": rep.seconds, "rounds": rep.rounds, "best_epochs": rep.best_epochs}));
             log(&format!("fold {fold} {name}: trained in {:.1} s, rounds {:?}, best epochs {:?}", rep.seconds, rep.rounds, rep.best_epochs));
-            eval_model(&model, &held, &mixes, accs.entry(name).or_default(), Some(&RefineParams::default()))?;
+            eval_model(&model, &held, &mixes, accs.entry(name.to_string()).or_default(), Some(&RefineParams::default()))?;
             if vi == 0 {
                 // The network's own counts, without the refinement (for the report).
-                eval_model(&model, &held, &mixes, accs.entry("model_ctc_only").or_default(), None)?;
-                for (vname, rp) in &o.refine_variants {
-                    eval_model(&model, &held, &mixes, extra.entry(vname.clone()).or_default(), Some(rp))?;
-                }
+                let ctc = accs.entry("model_ctc_only".to_string()).or_default();
+                eval_model(&model, &held, &mixes, ctc, None)?;
+                // The network's exercise per held-out video, in `held` order (for `phase_only`).
+                let exercises: Vec<String> = ctc.videos[ctc.videos.len() - held.len()..].iter().map(|x| x.2.clone()).collect();
+                // Other refinement settings on the same model: without the phase step, with it on
+                // every block, and any the caller asks for.
+                let mut settings: Vec<(String, RefineParams)> = Vec::new();
                 if model.phase().is_some() {
-                    // The refinement without the phase counter.
-                    let np = RefineParams { phase_weight: 0.0, ..RefineParams::default() };
-                    eval_model(&model, &held, &mixes, accs.entry("model_no_phase").or_default(), Some(&np))?;
-                    let all = RefineParams { phase_max_blocks: 0, ..RefineParams::default() };
-                    eval_model(&model, &held, &mixes, accs.entry("model_phase_all").or_default(), Some(&all))?;
-                    // The phase counter alone on each whole video (exercise from the network).
-                    if let Some(ph) = model.phase() {
-                        let a = accs.entry("phase_only").or_default();
-                        for v in &held {
-                            let pred = ph.predict(v.seq)?;
-                            let (_, _, total) = crate::phase::phase_count(&pred, 0, pred.len(), ph.config.threshold);
-                            let (_, d) = describe_prepared(&model, v.seq, None)?;
-                            let ex = majority(&d.tokens()).unwrap_or_default();
-                            let n = total.round() as usize;
-                            a.videos.push((v.labels.exercise.clone(), v.labels.count, ex, n, false));
-                            a.names.push(v.seq.source.name.clone());
-                        }
+                    settings.push(("model_no_phase".into(), RefineParams { phase_weight: 0.0, ..RefineParams::default() }));
+                    settings.push(("model_phase_all".into(), RefineParams { phase_max_blocks: 0, ..RefineParams::default() }));
+                }
+                settings.extend(o.refine_variants.iter().cloned());
+                for (vname, rp) in &settings {
+                    eval_model(&model, &held, &mixes, accs.entry(vname.clone()).or_default(), Some(rp))?;
+                }
+                // The phase counter alone on each whole video (exercise from the network).
+                if let Some(ph) = model.phase() {
+                    let a = accs.entry("phase_only".to_string()).or_default();
+                    for (v, ex) in held.iter().zip(exercises) {
+                        let pred = ph.predict(v.seq)?;
+                        let (_, _, total) = crate::phase::phase_count(&pred, 0, pred.len(), ph.config.threshold);
+                        a.videos.push((v.labels.exercise.clone(), v.labels.count, ex, total.round() as usize, false));
+                        a.names.push(v.seq.source.name.clone());
                     }
                 }
             }
@@ -301,9 +301,6 @@ pub fn cross_validate(
         }
     }
     for (name, acc) in &accs {
-        report[*name] = summarise(acc);
-    }
-    for (name, acc) in &extra {
         report[name.as_str()] = summarise(acc);
     }
     if o.baselines {

@@ -151,8 +151,13 @@ impl ModelConfig {
     }
 }
 
-fn me(e: candle_core::Error) -> DescribeError {
+pub(crate) fn me(e: candle_core::Error) -> DescribeError {
     DescribeError::Model(e.to_string())
+}
+
+/// Fresh variables holding copies of `params`' values (no shared storage, no autograd history).
+pub(crate) fn detached_copy(params: &BTreeMap<String, Var>) -> Result<BTreeMap<String, Var>, DescribeError> {
+    params.iter().map(|(k, v)| Ok((k.clone(), Var::from_tensor(&v.as_tensor().copy().map_err(me)?).map_err(me)?))).collect()
 }
 
 /// The saved tensor `name` as an f32 variable: present, of `shape`, all values finite (else a
@@ -367,10 +372,7 @@ impl Model {
 
     /// A detached deep copy.
     pub fn snapshot(&self) -> Result<Model, DescribeError> {
-        let mut params = BTreeMap::new();
-        for (k, v) in &self.params {
-            params.insert(k.clone(), Var::from_tensor(&v.as_tensor().copy().map_err(me)?).map_err(me)?);
-        }
+        let params = detached_copy(&self.params)?;
         let extra = self.extra.iter().map(|m| m.snapshot()).collect::<Result<Vec<_>, _>>()?;
         let phase = self.phase.as_ref().map(|p| p.snapshot()).transpose()?;
         Ok(Model { config: self.config.clone(), params, device: self.device.clone(), extra, phase })

@@ -14,6 +14,7 @@
 //! annotated repetitions, with their left-right mirrors; seeded initialisation, shuffling and
 //! input noise; a fixed number of epochs (no early stopping).
 
+use crate::model::me;
 use crate::DescribeError;
 use candle_core::{Device, Tensor, Var};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
@@ -61,10 +62,6 @@ impl Default for PhaseConfig {
             seed: 0,
         }
     }
-}
-
-fn me(e: candle_core::Error) -> DescribeError {
-    DescribeError::Model(e.to_string())
 }
 
 /// The trained phase counter.
@@ -142,11 +139,7 @@ impl PhaseCounter {
 
     /// A detached deep copy.
     pub fn snapshot(&self) -> Result<PhaseCounter, DescribeError> {
-        let mut params = BTreeMap::new();
-        for (k, v) in &self.params {
-            params.insert(k.clone(), Var::from_tensor(&v.as_tensor().copy().map_err(me)?).map_err(me)?);
-        }
-        Ok(PhaseCounter { config: self.config.clone(), params })
+        Ok(PhaseCounter { config: self.config.clone(), params: crate::model::detached_copy(&self.params)? })
     }
 
     fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {

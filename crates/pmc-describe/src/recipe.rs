@@ -463,9 +463,9 @@ pub fn train_recipe(
         let mut pc = pc.clone();
         pc.seed = pc.seed.wrapping_add(p.seed);
         let data: Vec<(&Sequence, &[(usize, usize)])> = videos.iter().map(|(s, l)| (s, l.cycles.as_slice())).collect();
-        let log = EpochLog { epoch: 0, train_loss: 0.0, val_loss: f64::NAN, val_ned: f64::NAN, seconds: 0.0 };
-        let ph = crate::phase::train_phase(&data, &pc, &mut |e, loss| {
-            progress("phase", &EpochLog { epoch: e, train_loss: loss, seconds: t0.elapsed().as_secs_f64(), ..log.clone() })
+        let ph = crate::phase::train_phase(&data, &pc, &mut |epoch, train_loss| {
+            let seconds = t0.elapsed().as_secs_f64();
+            progress("phase", &EpochLog { epoch, train_loss, val_loss: f64::NAN, val_ned: f64::NAN, seconds })
         })?;
         model = model.with_phase(ph);
         report.phase_seconds = t0.elapsed().as_secs_f64();

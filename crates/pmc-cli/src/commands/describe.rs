@@ -61,6 +61,16 @@ pub fn load_model(m: &Option<PathBuf>) -> Result<Model> {
     }
 }
 
+/// The refinement `--no-refine` / `--no-phase` ask for: none, the default without its phase step,
+/// or the default.
+pub fn refine_settings(no_refine: bool, no_phase: bool) -> Option<RefineParams> {
+    let mut p = RefineParams::default();
+    if no_phase {
+        p.phase_weight = 0.0;
+    }
+    (!no_refine).then_some(p)
+}
+
 /// Describes one (raw) sequence: the common preprocessing, the model's units, network, decoding,
 /// alignment, then (unless `refine` is `None`) the count refinement.
 pub fn describe_sequence(model: &Model, s: &Sequence, beam: usize, refine: Option<&RefineParams>) -> Result<Description> {
@@ -86,6 +96,7 @@ pub fn run(a: Args) -> Result<()> {
         }
         common::read(&a.input, a.format)?
     };
+    let refine = refine_settings(a.no_refine, a.no_phase);
     for it in &ds.items {
         let s = &it.sequence;
         let name = s.source.name.clone();
@@ -94,11 +105,7 @@ pub fn run(a: Args) -> Result<()> {
             eprintln!("pmc: skipped {name}: no joint is detected in any of the {} frames", s.num_frames());
             continue;
         }
-        let mut refine = RefineParams::default();
-        if a.no_phase {
-            refine.phase_weight = 0.0;
-        }
-        let d = describe_sequence(&model, s, a.beam, (!a.no_refine).then_some(&refine))?;
+        let d = describe_sequence(&model, s, a.beam, refine.as_ref())?;
         if a.json {
             println!("{}", serde_json::to_string(&d)?);
         } else if ds.len() == 1 {

@@ -88,11 +88,8 @@ pub fn run(a: Args) -> Result<()> {
         let model = load_model(&a.model)?
             .ok_or_else(|| anyhow!("no description model (models/default or --model DIR); use --use-labels for labelled input"))?;
         // As `pmc describe` (count refinement included unless --no-refine).
-        let mut refine = pmc_describe::refine::RefineParams::default();
-        if a.no_phase {
-            refine.phase_weight = 0.0;
-        }
-        super::describe::describe_sequence(&model, seq, a.beam, (!a.no_refine).then_some(&refine))?
+        let refine = super::describe::refine_settings(a.no_refine, a.no_phase);
+        super::describe::describe_sequence(&model, seq, a.beam, refine.as_ref())?
     };
     let mut tl = Timeline::new(&cp, &desc);
     if tl.blocks().is_empty() {

@@ -60,10 +60,7 @@ pub fn run(a: Args) -> Result<()> {
         return Err(anyhow!("the library and the description model share no concept"));
     }
     let tmp = tempdir()?;
-    let mut refine = pmc_describe::refine::RefineParams::default();
-    if a.no_phase {
-        refine.phase_weight = 0.0;
-    }
+    let refine = super::describe::refine_settings(a.no_refine, a.no_phase);
     let opts = RoundTripOptions {
         programs: a.programs,
         seed: a.seed,
@@ -82,7 +79,7 @@ pub fn run(a: Args) -> Result<()> {
         let _ = std::fs::remove_file(&f);
         let s = &back.items.first().ok_or_else(|| io(anyhow!("no sequence read back")))?.sequence;
         // Exactly `pmc describe`'s path (count refinement included unless --no-refine).
-        super::describe::describe_sequence(&model, s, a.beam, (!a.no_refine).then_some(&refine)).map_err(io)
+        super::describe::describe_sequence(&model, s, a.beam, refine.as_ref()).map_err(io)
     };
     let res = run_roundtrip(&lib, &names, &opts, &mut describe);
     let _ = std::fs::remove_dir_all(&tmp);
