@@ -92,3 +92,26 @@ fn eval_describe_over_several_seeds_reports_mean_and_std() {
     assert!((m["mean"].as_f64().unwrap() - (vals[0] + vals[1]) / 2.0).abs() < 1e-12);
     assert!((m["std"].as_f64().unwrap() - (vals[0] - vals[1]).abs() / 2.0).abs() < 1e-12);
 }
+
+#[test]
+fn train_adds_synthesised_videos_and_refuses_them_with_singles() {
+    let dir = std::env::temp_dir().join(format!("pmc_train_synth_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let ds = dir.join("sim");
+    let (d, m) = (ds.to_string_lossy().to_string(), dir.join("model").to_string_lossy().to_string());
+    let out = pmc(&["simulate", "-o", &d, "--sequences", "6", "--exercises", "squat,jump_jack", "--multi-fraction", "0", "--seed", "2"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = pmc(&["train", &d, "-o", &m, "--synthetic", "4", "--epochs", "2", "--hidden", "8", "--no-augment"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("and 4 synthesised videos"), "{text}");
+    let cfg: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("model/config.json")).unwrap()).unwrap();
+    assert_eq!(cfg["notes"]["synthetic_videos"], 4, "{}", cfg["notes"]);
+    assert_eq!(cfg["notes"]["videos"], 6);
+    let out = pmc(&["train", &d, "-o", &m, "--synthetic", "4", "--singles-per-concept", "1"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("--singles-per-concept"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -25,6 +25,7 @@
 //! assert_eq!(p.to_string(), "jump_jack x5; squat x1");
 //! ```
 
+pub mod augment;
 pub mod describe;
 pub mod display;
 pub mod edit;
@@ -34,7 +35,7 @@ pub mod roundtrip;
 pub mod synth;
 
 pub use edit::{EditOp, Timeline};
-pub use library::{ConceptLibrary, ConceptModel, ConceptReport, Fallback, LearnParams, Occurrence};
+pub use library::{Align, ConceptLibrary, ConceptModel, ConceptReport, Fallback, LearnParams, Occurrence};
 pub use program::{BlockSpec, Program};
 pub use synth::{max_frame_step, synthesize, SynthOptions, Synthesis};
 

@@ -150,6 +150,26 @@ pub struct LearnParams {
     /// Which `min_kept` occurrences the fallback keeps.
     #[serde(default)]
     pub fallback: Fallback,
+    /// How the kept occurrences' primitives are brought into phase before the per-index
+    /// Gaussians are fitted. Files written before this option read as `none`.
+    #[serde(default)]
+    pub align: Align,
+}
+
+/// Phase alignment of the kept occurrences before fitting (a departure from the supplementary,
+/// which averages the extracted primitives as they are).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Align {
+    /// Each occurrence keeps its own extracted primitive boundaries: primitive l of two
+    /// occurrences may cover different phases of the movement, and averaging them flattens it.
+    #[default]
+    None,
+    /// Each occurrence is aligned to the kept set's medoid by exact DTW over its centred poses;
+    /// the medoid's primitive boundaries are carried over along the warping path and the
+    /// occurrence is refitted (C0 cubic curves) at those boundaries, so primitive l covers the
+    /// same phase in every occurrence.
+    Dtw,
 }
 
 /// The similarity filter's fallback when fewer than `min_kept` occurrences pass F.
@@ -166,7 +186,7 @@ pub enum Fallback {
 
 impl Default for LearnParams {
     fn default() -> LearnParams {
-        LearnParams { similarity_threshold: 8.0, min_kept: 20, fallback: Fallback::Medoid }
+        LearnParams { similarity_threshold: 8.0, min_kept: 20, fallback: Fallback::Medoid, align: Align::None }
     }
 }
 
@@ -315,6 +335,133 @@ pub fn relative_params(p: &Primitive) -> Vec<f64> {
     v
 }
 
+/// The frames a run of consecutive primitives reconstructs, frame-major (T x J), T = the frames
+/// from the first primitive's start to the last one's end (exclusive).
+fn reconstruct(prims: &[Primitive]) -> Vec<[f64; 2]> {
+    let mut out = Vec::new();
+    for p in prims {
+        for t in p.start_frame..p.end_frame {
+            out.extend(p.eval(p.u_of(t)));
+        }
+    }
+    out
+}
+
+/// Exact DTW between two pose sequences (frame-major, `j` joints each; cost: mean joint distance
+/// after removing each sequence's mean pose). Returns for every frame of `a` the mean index of the
+/// frames of `b` matched to it on the optimal path.
+fn dtw_map(a: &[[f64; 2]], b: &[[f64; 2]], j: usize) -> Vec<f64> {
+    let centred = |x: &[[f64; 2]]| -> Vec<[f64; 2]> {
+        let t = x.len() / j;
+        let mut m = vec![[0.0; 2]; j];
+        for f in 0..t {
+            for k in 0..j {
+                m[k][0] += x[f * j + k][0] / t as f64;
+                m[k][1] += x[f * j + k][1] / t as f64;
+            }
+        }
+        x.iter().enumerate().map(|(i, p)| [p[0] - m[i % j][0], p[1] - m[i % j][1]]).collect()
+    };
+    let (ca, cb) = (centred(a), centred(b));
+    let (n, m) = (a.len() / j, b.len() / j);
+    let cost = |i: usize, k: usize| -> f64 {
+        (0..j).map(|q| dist(ca[i * j + q], cb[k * j + q])).sum::<f64>() / j as f64
+    };
+    let mut acc = vec![f64::INFINITY; n * m];
+    for i in 0..n {
+        for k in 0..m {
+            let prev = if i == 0 && k == 0 {
+                0.0
+            } else {
+                let mut best = f64::INFINITY;
+                if i > 0 {
+                    best = best.min(acc[(i - 1) * m + k]);
+                }
+                if k > 0 {
+                    best = best.min(acc[i * m + k - 1]);
+                }
+                if i > 0 && k > 0 {
+                    best = best.min(acc[(i - 1) * m + k - 1]);
+                }
+                best
+            };
+            acc[i * m + k] = prev + cost(i, k);
+        }
+    }
+    // Backtrack (ties prefer the diagonal, then `a`'s step, so the path is deterministic).
+    let (mut sum, mut cnt) = (vec![0.0; n], vec![0usize; n]);
+    let (mut i, mut k) = (n - 1, m - 1);
+    loop {
+        sum[i] += k as f64;
+        cnt[i] += 1;
+        if i == 0 && k == 0 {
+            break;
+        }
+        let diag = if i > 0 && k > 0 { acc[(i - 1) * m + k - 1] } else { f64::INFINITY };
+        let up = if i > 0 { acc[(i - 1) * m + k] } else { f64::INFINITY };
+        let left = if k > 0 { acc[i * m + k - 1] } else { f64::INFINITY };
+        if diag <= up && diag <= left {
+            i -= 1;
+            k -= 1;
+        } else if up <= left {
+            i -= 1;
+        } else {
+            k -= 1;
+        }
+    }
+    sum.iter().zip(&cnt).map(|(s, &c)| s / c as f64).collect()
+}
+
+/// [`Align::Dtw`]: every occurrence (all of length l, at least one) refitted at the medoid's
+/// primitive boundaries carried over by DTW. The medoid itself is returned unchanged.
+fn align_to_medoid(kept: &[&Occurrence]) -> Vec<Vec<Primitive>> {
+    let n = kept.len();
+    let l = kept[0].primitives.len();
+    let j = kept[0].primitives[0].curves.len();
+    if l < 2 || n < 2 {
+        return kept.iter().map(|o| o.primitives.clone()).collect();
+    }
+    let mut dsum = vec![0.0; n];
+    for a in 0..n {
+        for b in a + 1..n {
+            let d = occurrence_distance(&kept[a].primitives, &kept[b].primitives).unwrap_or(f64::INFINITY);
+            dsum[a] += d;
+            dsum[b] += d;
+        }
+    }
+    let medoid = (0..n).min_by(|&a, &b| dsum[a].total_cmp(&dsum[b])).unwrap_or(0);
+    let mp = &kept[medoid].primitives;
+    let m0 = mp[0].start_frame;
+    let mframes = reconstruct(mp);
+    let mbounds: Vec<usize> = mp.iter().map(|p| p.start_frame - m0).skip(1).collect();
+    kept.iter()
+        .enumerate()
+        .map(|(i, o)| {
+            let t = o.primitives.last().map_or(0, |p| p.end_frame) - o.primitives[0].start_frame;
+            if i == medoid || t < l {
+                return o.primitives.clone();
+            }
+            let frames = reconstruct(&o.primitives);
+            let map = dtw_map(&mframes, &frames, j);
+            let mut bounds = vec![0usize];
+            for (q, &b) in mbounds.iter().enumerate() {
+                // Strictly increasing, leaving at least one frame for each later primitive.
+                let lo = bounds[q] + 1;
+                let hi = t - (l - 1 - q);
+                bounds.push((map[b].round() as usize).clamp(lo, hi));
+            }
+            bounds.push(t);
+            let s0 = o.primitives[0].start_frame;
+            let curves = pmc_primitives::segment::fit_c0(&frames, j, &bounds, None);
+            bounds
+                .windows(2)
+                .zip(curves)
+                .map(|(w, curves)| Primitive { start_frame: s0 + w[0], end_frame: s0 + w[1], curves })
+                .collect()
+        })
+        .collect()
+}
+
 fn mode(lengths: &BTreeMap<usize, usize>) -> Option<usize> {
     // Ties go to the shorter length (BTreeMap iterates in increasing order; max_by keeps the last max).
     lengths.iter().rev().max_by_key(|(_, &n)| n).map(|(&l, _)| l)
@@ -430,6 +577,15 @@ impl ConceptLibrary {
                 excluded.push(rep);
                 continue;
             }
+            let aligned: Vec<Vec<Primitive>> = match params.align {
+                Align::None => kept.iter().map(|o| o.primitives.clone()).collect(),
+                Align::Dtw => align_to_medoid(&kept),
+            };
+            let kept: Vec<Occurrence> = kept
+                .iter()
+                .zip(aligned)
+                .map(|(o, primitives)| Occurrence { primitives, ..(*o).clone() })
+                .collect();
             let starts: Vec<Vec<f64>> =
                 kept.iter().map(|o| o.primitives[0].curves.iter().flat_map(|c| c.points[0]).collect()).collect();
             let start_pose = Gaussian::fit(&starts).ok_or_else(|| Error::Learn(format!("{name}: no start poses")))?;
@@ -659,6 +815,56 @@ mod tests {
         assert_eq!((c.report.within_threshold, c.report.after_similarity), (2, 2));
         assert!((c.primitives[0].mean[4] - 1.5).abs() < 1e-12);
         assert!(c.report.amplitude_ratio.unwrap() > 0.99);
+    }
+
+    #[test]
+    fn dtw_alignment_brings_primitives_into_phase() {
+        // One movement (every joint: out along x, up along y, back) cut at different boundaries in
+        // two occurrences; a third is the same movement played 1.5x slower.
+        let j = 13;
+        let path = |u: f64| -> [f64; 2] {
+            let a = std::f64::consts::TAU * u;
+            [50.0 * (1.0 - a.cos()), 30.0 * a.sin()]
+        };
+        let mk = |src: &str, len: usize, bounds: &[usize]| -> Occurrence {
+            let xy: Vec<[f64; 2]> =
+                (0..len).flat_map(|t| (0..j).map(move |k| { let p = path(t as f64 / len as f64); [p[0] + k as f64, p[1]] })).collect();
+            let curves = pmc_primitives::segment::fit_c0(&xy, j, bounds, None);
+            Occurrence {
+                concept: "c".into(),
+                source: src.into(),
+                frames: (100, 100 + len),
+                primitives: bounds
+                    .windows(2)
+                    .zip(curves)
+                    .map(|(w, curves)| Primitive { start_frame: 100 + w[0], end_frame: 100 + w[1], curves })
+                    .collect(),
+                annotated: true,
+            }
+        };
+        let occ = vec![mk("a", 30, &[0, 10, 20, 30]), mk("b", 30, &[0, 14, 20, 30]), mk("c", 45, &[0, 9, 33, 45])];
+        let learn = |align| {
+            let p = LearnParams { min_kept: 0, align, ..LearnParams::default() };
+            ConceptLibrary::learn(&occ, &[], Layout::Common13, 30.0, &p, "t").unwrap()
+        };
+        let plain = learn(Align::None);
+        let aligned = learn(Align::Dtw);
+        let dur_var = |lib: &ConceptLibrary| lib.concepts[0].primitives.iter().map(|g| g.var[6 * j]).sum::<f64>();
+        let end_var = |lib: &ConceptLibrary| lib.concepts[0].primitives.iter().map(|g| g.var[4] + g.var[5]).sum::<f64>();
+        // Carried over by DTW, the boundaries fall at the same fraction of each occurrence: the
+        // relative durations agree and primitive l ends at the same point of the path in all three.
+        assert!(end_var(&aligned) < 0.1 * end_var(&plain), "{} vs {}", end_var(&aligned), end_var(&plain));
+        let c = &aligned.concepts[0];
+        let fr: Vec<f64> = c.primitives.iter().map(|g| g.mean[6 * j]).collect();
+        assert!(dur_var(&aligned) > 0.0 && fr.iter().all(|d| *d >= 1.0));
+        assert!(c.report.amplitude_ratio.unwrap() >= plain.concepts[0].report.amplitude_ratio.unwrap() - 1e-9);
+        // Deterministic, and the default is the supplementary's (no alignment).
+        assert_eq!(learn(Align::Dtw), aligned);
+        assert_eq!(LearnParams::default().align, Align::None);
+        // A library file written before the option reads as no alignment.
+        let mut v: serde_json::Value = serde_json::from_str(&plain.to_json()).unwrap();
+        v["params"].as_object_mut().unwrap().remove("align");
+        assert_eq!(ConceptLibrary::from_json(&v.to_string()).unwrap().params.align, Align::None);
     }
 
     #[test]

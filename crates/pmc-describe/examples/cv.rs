@@ -32,7 +32,7 @@ fn main() {
     p.train.patience = 10;
     p.train.max_epochs = 60;
     p.train.select_by_ned = true;
-    let mut o = CvOptions { folds: 5, eval_mixes: 20, baselines: false, raw_frames: true, seed: 0, verbose: false, refine_variants: Vec::new() };
+    let mut o = CvOptions { folds: 5, eval_mixes: 20, baselines: false, raw_frames: true, seed: 0, verbose: false, refine_variants: Vec::new(), extra: None };
     for kv in &args[1..] {
         let (k, v) = kv.split_once('=').expect("key=value");
         match k {

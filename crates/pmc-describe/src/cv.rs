@@ -20,8 +20,12 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;
 
+/// Extra training videos made from a fold's training videos (e.g. sequences synthesised from a
+/// concept library learnt on them): `(training videos, seed) -> prepared, labelled videos`.
+pub type ExtraVideos = std::sync::Arc<dyn Fn(&[(Sequence, Labels)], u64) -> Result<Vec<(Sequence, Labels)>, DescribeError> + Send + Sync>;
+
 /// Options of [`cross_validate`].
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub struct CvOptions {
     pub folds: usize,
     /// Mixes built from each validation fold.
@@ -37,6 +41,24 @@ pub struct CvOptions {
     /// Further refinement settings evaluated on the same trained models, reported under their
     /// names beside `model` (which uses `RefineParams::default()`).
     pub refine_variants: Vec<(String, RefineParams)>,
+    /// Extra training videos per fold, built from that fold's training videos only (the model
+    /// variant only; the raw-frame baseline trains on the real videos).
+    pub extra: Option<ExtraVideos>,
+}
+
+impl std::fmt::Debug for CvOptions {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CvOptions")
+            .field("folds", &self.folds)
+            .field("eval_mixes", &self.eval_mixes)
+            .field("baselines", &self.baselines)
+            .field("raw_frames", &self.raw_frames)
+            .field("seed", &self.seed)
+            .field("verbose", &self.verbose)
+            .field("refine_variants", &self.refine_variants)
+            .field("extra", &self.extra.is_some())
+            .finish()
+    }
 }
 
 #[derive(Default)]
@@ -239,8 +261,20 @@ pub fn cross_validate(
                 // The baselines are the network alone: no phase counter.
                 p.phase = None;
             }
-            let cache: Vec<Cached> = tr_idx.iter().map(|&i| caches[vi][i].clone()).collect();
-            let (model, rep) = train_recipe(&tr, Some(&cache), concepts, &p, &mut |tag, l| {
+            let mut cache: Vec<Cached> = tr_idx.iter().map(|&i| caches[vi][i].clone()).collect();
+            let mut tr_ext;
+            let mut tr_fit = &tr;
+            if let (Some(f), 0) = (&o.extra, vi) {
+                let t0 = std::time::Instant::now();
+                let extra = f(&tr, p.seed)?;
+                cache.extend(build_cache(&extra, *kind, &p.extract, &p.augment)?);
+                p.train_only = extra.len();
+                tr_ext = tr.clone();
+                tr_ext.extend(extra);
+                tr_fit = &tr_ext;
+                log(&format!("fold {fold} {name}: {} extra training videos in {:.1} s", p.train_only, t0.elapsed().as_secs_f64()));
+            }
+            let (model, rep) = train_recipe(tr_fit, Some(&cache), concepts, &p, &mut |tag, l| {
                 if o.verbose {
                     log(&format!("  {tag} epoch {:>3} train {:.4} val {:.4} ned {:.3} {:.1}s", l.epoch, l.train_loss, l.val_loss, l.val_ned, l.seconds));
                 }
@@ -309,7 +343,7 @@ pub fn cross_validate(
     report["training"] = serde_json::json!(train_s);
     report["options"] = serde_json::json!({"folds": o.folds, "ws": p.ws, "hidden": p.hidden,
         "context": format!("{:?}", p.context), "units": format!("{:?}", p.input),
-        "singles_per_concept": p.singles_per_concept, "self_train_rounds": p.self_train_rounds, "seed": p.seed,
+        "singles_per_concept": p.singles_per_concept, "extra_training_videos": o.extra.is_some(), "self_train_rounds": p.self_train_rounds, "seed": p.seed,
         "augment": format!("{:?}", p.augment), "train": format!("{:?}", p.train), "extract": serde_json::to_value(p.extract).ok()});
     Ok(report)
 }

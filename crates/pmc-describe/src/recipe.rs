@@ -279,6 +279,10 @@ pub struct RecipeParams {
     /// Only with full annotations: with `singles_per_concept` the unannotated repetitions would
     /// be taught as rest, so none is trained.
     pub phase: Option<crate::phase::PhaseConfig>,
+    /// The last `train_only` videos are extra training material (synthesised ones): fitted on,
+    /// but never held out for early stopping, and left out of the feature normalisation, which
+    /// is fitted on real videos only.
+    pub train_only: usize,
 }
 
 impl Default for RecipeParams {
@@ -297,13 +301,17 @@ impl Default for RecipeParams {
             seed: 0,
             ensemble: 1,
             phase: Some(crate::phase::PhaseConfig::default()),
+            train_only: 0,
         }
     }
 }
 
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct RecipeReport {
+    /// Real videos fitted on.
     pub train_videos: usize,
+    /// Extra (synthesised) videos fitted on ([`RecipeParams::train_only`]).
+    pub extra_videos: usize,
     pub val_videos: usize,
     pub singles: usize,
     /// (round, best early-stopping loss, pseudo-labelled repetitions used).
@@ -326,9 +334,10 @@ pub fn train_recipe(
     progress: &mut dyn FnMut(&str, &EpochLog),
 ) -> Result<(Model, RecipeReport), DescribeError> {
     let start = std::time::Instant::now();
-    if videos.len() < 2 {
-        return Err(DescribeError::Input("need at least 2 labelled videos to train".into()));
+    if videos.len() < p.train_only + 2 {
+        return Err(DescribeError::Input("need at least 2 labelled real videos to train".into()));
     }
+    let n_real = videos.len() - p.train_only;
     let built;
     let cache = match cache {
         Some(c) if c.len() == videos.len() => c,
@@ -340,12 +349,14 @@ pub fn train_recipe(
     };
     let cache_seconds = start.elapsed().as_secs_f64();
     let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
-    let mut idx: Vec<usize> = (0..videos.len()).collect();
+    let mut idx: Vec<usize> = (0..n_real).collect();
     idx.shuffle(&mut rng);
-    let n_val = ((videos.len() as f64 * p.val_fraction).round() as usize).clamp(1, videos.len() - 1);
+    let n_val = ((n_real as f64 * p.val_fraction).round() as usize).clamp(1, n_real - 1);
     let (val_i, tr_i) = idx.split_at(n_val);
     let mut tr_i = tr_i.to_vec();
     tr_i.sort();
+    let real_tr = tr_i.clone();
+    tr_i.extend(n_real..videos.len());
     let all_cycles = |v: usize| -> Vec<Cycle> {
         let l = &videos[v].1;
         l.cycles.iter().zip(&l.cycle_types).enumerate().map(|(k, (&(a, b), c))| (a, b, c.clone(), k)).collect()
@@ -370,6 +381,10 @@ pub fn train_recipe(
             for k in known.iter_mut() {
                 k.sort_by_key(|x| x.3);
             }
+            // Extra (synthesised) videos come with every boundary.
+            for v in n_real..videos.len() {
+                known[v] = all_cycles(v);
+            }
         }
     }
     let singles: usize = known.iter().map(|k| k.len()).sum();
@@ -391,13 +406,14 @@ pub fn train_recipe(
         val.extend(mixes.into_iter().skip(val_items.len()));
     }
     // Feature normalisation from the identity variant of the fitting videos.
-    let norm = crate::features::FeatureNorm::fit(tr_i.iter().map(|&v| cache[v].variants[0].feats.as_slice()));
+    let norm = crate::features::FeatureNorm::fit(real_tr.iter().map(|&v| cache[v].variants[0].feats.as_slice()));
     let mut cfg = ModelConfig::new(concepts.to_vec(), p.ws, p.hidden, p.context, p.input, norm);
     if p.input == InputKind::Primitives {
         cfg = cfg.with_extract(&p.extract);
     }
     let mut report = RecipeReport {
-        train_videos: tr_i.len(),
+        train_videos: real_tr.len(),
+        extra_videos: p.train_only,
         val_videos: val_i.len(),
         singles,
         rounds: Vec::new(),

@@ -53,3 +53,33 @@ fn recipe_learns_to_count_simulated_exercises() {
     assert!(right_ex >= 10, "majority exercise right on {right_ex}/12");
     assert!(exact >= 5, "exact transcripts {exact}/12");
 }
+
+#[test]
+fn extra_training_videos_are_fitted_on_but_never_validated_or_normalised_on() {
+    let real = prepared(8, 0.0, 4);
+    let concepts = vec!["jump_jack".to_string(), "squat".to_string()];
+    let p = RecipeParams {
+        ws: 3,
+        hidden: 8,
+        augment: Augment::none(),
+        phase: None,
+        train: TrainParams { max_epochs: 2, patience: 2, ..TrainParams::default() },
+        ..RecipeParams::default()
+    };
+    let (plain, rep0) = train_recipe(&real, None, &concepts, &p, &mut |_, _| {}).unwrap();
+    // Extra videos (other simulated ones): fitted on, but the normalisation must not move.
+    let mut extra = prepared(3, 0.0, 5);
+    for (s, _) in &mut extra {
+        s.source.name = format!("extra {}", s.source.name);
+    }
+    let mut all = real.clone();
+    all.extend(extra.iter().cloned());
+    let pe = RecipeParams { train_only: extra.len(), ..p.clone() };
+    let (with, rep) = train_recipe(&all, None, &concepts, &pe, &mut |_, _| {}).unwrap();
+    assert_eq!((rep.extra_videos, rep.train_videos, rep.val_videos), (3, rep0.train_videos, rep0.val_videos));
+    assert_eq!(with.config.norm, plain.config.norm, "normalisation from the real fitting videos only");
+    // Fewer than 2 real videos is an error, whatever the extras.
+    let pe = RecipeParams { train_only: all.len() - 1, ..p };
+    let e = train_recipe(&all, None, &concepts, &pe, &mut |_, _| {}).map(|_| ()).unwrap_err().to_string();
+    assert!(e.contains("2 labelled real videos"), "{e}");
+}

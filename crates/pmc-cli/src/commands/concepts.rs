@@ -5,7 +5,7 @@ use super::common;
 use pmc_io::Format;
 use anyhow::{Context as _, Result};
 use pmc_concepts::describe::{learn_with, LearnOptions, OccurrenceSource};
-use pmc_concepts::{ConceptLibrary, Fallback, LearnParams};
+use pmc_concepts::{Align, ConceptLibrary, Fallback, LearnParams};
 use pmc_describe::model::Model;
 use std::path::PathBuf;
 
@@ -55,6 +55,12 @@ pub struct LearnArgs {
     /// `medoid` (the medoid of the length-filtered occurrences and its min_kept - 1 nearest).
     #[arg(long, default_value = "medoid", value_parser = ["nearest", "medoid"])]
     pub fallback: String,
+    /// Phase alignment before the per-index Gaussians are fitted: `dtw` (each kept occurrence is
+    /// aligned to the medoid by DTW and refitted at the medoid's primitive boundaries, so primitive
+    /// l covers the same phase in all of them) or `none` (the supplementary: the primitives as
+    /// extracted).
+    #[arg(long, default_value = "none", value_parser = ["none", "dtw"])]
+    pub align: String,
     /// Frame rate the dataset's durations are taken to be in (RepCount records none).
     #[arg(long, default_value_t = 30.0)]
     pub fps: f64,
@@ -102,7 +108,8 @@ fn learn(a: LearnArgs) -> Result<()> {
     let model = super::describe::load_model(&a.model)?;
     let source = if a.from == "aligned" { OccurrenceSource::Aligned } else { OccurrenceSource::Annotated };
     let fallback = if a.fallback == "medoid" { Fallback::Medoid } else { Fallback::Nearest };
-    let params = LearnParams { similarity_threshold: a.similarity, min_kept: a.min_kept, fallback };
+    let align = if a.align == "dtw" { Align::Dtw } else { Align::None };
+    let params = LearnParams { similarity_threshold: a.similarity, min_kept: a.min_kept, fallback, align };
     let opts = LearnOptions { source, params, fps: a.fps, extract: model.config.extract_params()?, one_facing: !a.keep_facing };
     let name = a.dataset.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
     let how = match source {
@@ -111,13 +118,14 @@ fn learn(a: LearnArgs) -> Result<()> {
     };
     let provenance = format!(
         "learnt from {name} ({} sequences; occurrences from {how}, each span cut into primitives on its own with the \
-         description model's extraction parameters; {}; references: annotated repetitions; F = {}, min_kept = {}, fallback {}, fps {}). \
+         description model's extraction parameters; {}; references: annotated repetitions; F = {}, min_kept = {}, fallback {}, phase alignment {}, fps {}). \
          RepCount-A (TransRAC, Hu et al. CVPR 2022) with pose and annotations from PoseRAC (Yao et al. 2023); research use.",
         ds.len(),
         if a.keep_facing { "facing kept" } else { "left-facing sequences mirrored" },
         a.similarity,
         a.min_kept,
         a.fallback,
+        a.align,
         a.fps
     );
     let (lib, log) = learn_with(&ds, Some(&model), &opts, &provenance)?;

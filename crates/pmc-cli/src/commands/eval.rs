@@ -81,7 +81,17 @@ fn run_describe(a: DescribeArgs) -> Result<()> {
             let mut p = a.opts.params();
             p.seed = a.opts.seed + k;
             p.train.seed = p.seed;
-            let o = CvOptions { folds: a.folds, eval_mixes: a.eval_mixes, baselines: a.baselines, raw_frames: a.baselines, seed: p.seed, verbose: a.opts.verbose, refine_variants: Vec::new() };
+            let so = a.opts.synthetic_options(p.seed)?;
+            let extract = p.extract;
+            let extra: Option<pmc_describe::cv::ExtraVideos> = (so.videos > 0).then(|| {
+                let f: pmc_describe::cv::ExtraVideos = std::sync::Arc::new(move |tr: &[(pmc_motion::Sequence, pmc_motion::Labels)], seed: u64| {
+                    let so = pmc_concepts::augment::SyntheticOptions { seed, ..so.clone() };
+                    pmc_concepts::augment::synthetic_from_videos(tr, &extract, &so)
+                        .map_err(|e| pmc_describe::DescribeError::Input(format!("synthetic training videos: {e}")))
+                });
+                f
+            });
+            let o = CvOptions { folds: a.folds, eval_mixes: a.eval_mixes, baselines: a.baselines, raw_frames: a.baselines, seed: p.seed, verbose: a.opts.verbose, refine_variants: Vec::new(), extra };
             if a.seeds > 1 {
                 eprintln!("seed {} ({} of {})", p.seed, k + 1, a.seeds);
             }

@@ -126,15 +126,9 @@ pub fn run_train(a: TrainClassifierArgs) -> Result<()> {
 
 /// `pmc train`'s default recipe on the training videos of the split.
 fn train_split_model(train_ds: &Dataset, seed: u64) -> Result<(Model, String)> {
-    #[derive(clap::Parser)]
-    struct Defaults {
-        #[command(flatten)]
-        opts: super::train::RecipeOpts,
-    }
-    let mut opts = <Defaults as clap::Parser>::try_parse_from(["pmc"]).map_err(|e| anyhow!("{e}"))?.opts;
-    opts.seed = seed;
+    let opts = super::train::RecipeOpts { seed, ..Default::default() };
     let (videos, concepts) = super::train::labelled_videos(train_ds)?;
-    let (model, rep) = pmc_describe::recipe::train_recipe(&videos, None, &concepts, &opts.params(), &mut |_, _| {})?;
+    let (model, rep) = super::train::train_with_opts(&videos, &concepts, &opts, &mut |_, _| {})?;
     let note = format!(
         "description model: trained here with pmc train's default recipe (seed {seed}) on the {} training videos of the split",
         videos.len()

@@ -82,9 +82,39 @@ pub struct RecipeOpts {
     /// the CV MAE a little but also OBO; see crates/pmc-describe/README.md).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=16))]
     pub ensemble: u16,
+    /// Also train on this many synthesised videos: random programs (1-3 blocks of 1-8
+    /// repetitions, cov_f log-uniform in [0.01, 1]) synthesised from a concept library learnt on
+    /// the training videos' annotated repetitions, labelled with their own repetition spans.
+    /// They are fitted on only (never used for early stopping). Needs every repetition
+    /// annotated (not with --singles-per-concept).
+    #[arg(long, default_value_t = 0)]
+    pub synthetic: usize,
     /// Print one line per epoch to stderr.
     #[arg(long)]
     pub verbose: bool,
+}
+
+impl Default for RecipeOpts {
+    /// `pmc train`'s defaults (the command line with no recipe flags).
+    fn default() -> RecipeOpts {
+        #[derive(clap::Parser)]
+        struct Defaults {
+            #[command(flatten)]
+            opts: RecipeOpts,
+        }
+        <Defaults as clap::Parser>::try_parse_from(["pmc"]).map(|d| d.opts).expect("the recipe flags all have defaults")
+    }
+}
+
+impl RecipeOpts {
+    /// The synthesised training videos' options (`--synthetic`), or an error when they cannot be
+    /// combined with the other options.
+    pub fn synthetic_options(&self, seed: u64) -> Result<pmc_concepts::augment::SyntheticOptions> {
+        if self.synthetic > 0 && self.singles_per_concept.is_some() {
+            return Err(anyhow!("--synthetic learns its concept library from every annotated repetition; it cannot be combined with --singles-per-concept"));
+        }
+        Ok(pmc_concepts::augment::SyntheticOptions { videos: self.synthetic, seed, ..Default::default() })
+    }
 }
 
 pub fn parse_context(s: &str) -> Result<Context, String> {
@@ -173,25 +203,52 @@ pub fn labelled_videos(ds: &Dataset) -> Result<(Vec<(Sequence, Labels)>, Vec<Str
     Ok((out, c))
 }
 
+/// Trains a model on prepared, labelled videos with the recipe of `opts`, first adding the
+/// synthesised training videos `--synthetic` asks for (made from these videos only). The one
+/// training path of `pmc train` and of `pmc eval synthesis`'s split model.
+pub fn train_with_opts(
+    videos: &[(Sequence, Labels)],
+    concepts: &[String],
+    opts: &RecipeOpts,
+    progress: &mut dyn FnMut(&str, &pmc_describe::train::EpochLog),
+) -> Result<(pmc_describe::model::Model, pmc_describe::recipe::RecipeReport)> {
+    let mut p = opts.params();
+    let so = opts.synthetic_options(p.seed)?;
+    let mut all = videos.to_vec();
+    if so.videos > 0 {
+        let t0 = std::time::Instant::now();
+        let extra = pmc_concepts::augment::synthetic_from_videos(videos, &p.extract, &so).map_err(|e| anyhow!("synthetic training videos: {e}"))?;
+        if opts.verbose {
+            eprintln!("{} synthetic training videos in {:.1} s", extra.len(), t0.elapsed().as_secs_f64());
+        }
+        p.train_only = extra.len();
+        all.extend(extra);
+    }
+    Ok(train_recipe(&all, None, concepts, &p, progress)?)
+}
+
 pub fn run(a: Args) -> Result<()> {
     let ds = common::read(&a.input, a.format)?;
     let (videos, concepts) = labelled_videos(&ds)?;
-    let p = a.opts.params();
     let verbose = a.opts.verbose;
-    let (mut model, rep) = train_recipe(&videos, None, &concepts, &p, &mut |tag, l| {
+    let (mut model, rep) = train_with_opts(&videos, &concepts, &a.opts, &mut |tag, l| {
         if verbose {
             eprintln!("{tag} epoch {:>3}  train {:.4}  val {:.4}  ned {:.3}  {:.1}s", l.epoch, l.train_loss, l.val_loss, l.val_ned, l.seconds);
         }
     })?;
     model.config.notes.insert("trained_on".into(), serde_json::json!(a.input.display().to_string()));
     model.config.notes.insert("videos".into(), serde_json::json!(videos.len()));
+    if rep.extra_videos > 0 {
+        model.config.notes.insert("synthetic_videos".into(), serde_json::json!(rep.extra_videos));
+    }
     model.config.notes.insert("seed".into(), serde_json::json!(a.opts.seed));
     model.config.notes.insert("report".into(), serde_json::to_value(&rep)?);
     model.save_dir(&a.output)?;
     println!(
-        "trained on {} videos ({} for validation), {} single repetitions, rounds {:?}, {:.1} s -> {}",
+        "trained on {} videos ({} for validation) and {} synthesised videos, {} single repetitions, rounds {:?}, {:.1} s -> {}",
         rep.train_videos,
         rep.val_videos,
+        rep.extra_videos,
         rep.singles,
         rep.rounds,
         rep.seconds,
