@@ -107,6 +107,7 @@ fn train_adds_synthesised_videos_and_refuses_them_with_singles() {
     assert!(text.contains("and 4 synthesised videos"), "{text}");
     let cfg: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("model/config.json")).unwrap()).unwrap();
     assert_eq!(cfg["notes"]["synthetic_videos"], 4, "{}", cfg["notes"]);
+    assert_eq!(cfg["notes"]["synthetic_early_stopping_videos"], 10, "{}", cfg["notes"]);
     assert_eq!(cfg["notes"]["videos"], 6);
     let out = pmc(&["train", &d, "-o", &m, "--synthetic", "4", "--singles-per-concept", "1"]);
     assert_eq!(out.status.code(), Some(2));

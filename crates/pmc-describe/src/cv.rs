@@ -42,7 +42,8 @@ pub struct CvOptions {
     /// names beside `model` (which uses `RefineParams::default()`).
     pub refine_variants: Vec<(String, RefineParams)>,
     /// Extra training videos per fold, built from that fold's training videos only (the model
-    /// variant only; the raw-frame baseline trains on the real videos).
+    /// variant only; the raw-frame baseline trains on the real videos). The last
+    /// `RecipeParams::val_extra` of them are early-stopping videos.
     pub extra: Option<ExtraVideos>,
 }
 
@@ -261,6 +262,8 @@ pub fn cross_validate(
                 // The baselines are the network alone: no phase counter.
                 p.phase = None;
             }
+            // Extra videos (and so early-stopping extras) only where `o.extra` makes them.
+            p.val_extra = 0;
             let mut cache: Vec<Cached> = tr_idx.iter().map(|&i| caches[vi][i].clone()).collect();
             let mut tr_ext;
             let mut tr_fit = &tr;
@@ -269,6 +272,7 @@ pub fn cross_validate(
                 let extra = f(&tr, p.seed)?;
                 cache.extend(build_cache(&extra, *kind, &p.extract, &p.augment)?);
                 p.train_only = extra.len();
+                p.val_extra = base.val_extra.min(extra.len());
                 tr_ext = tr.clone();
                 tr_ext.extend(extra);
                 tr_fit = &tr_ext;

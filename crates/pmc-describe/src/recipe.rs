@@ -283,6 +283,10 @@ pub struct RecipeParams {
     /// but never held out for early stopping, and left out of the feature normalisation, which
     /// is fitted on real videos only.
     pub train_only: usize,
+    /// Of those `train_only` extra videos, the last `val_extra` are early-stopping videos instead
+    /// (whole, beside the real ones), not fitted on: so the epoch is chosen for both kinds of
+    /// input the model will be asked to describe.
+    pub val_extra: usize,
 }
 
 impl Default for RecipeParams {
@@ -302,6 +306,7 @@ impl Default for RecipeParams {
             ensemble: 1,
             phase: Some(crate::phase::PhaseConfig::default()),
             train_only: 0,
+            val_extra: 0,
         }
     }
 }
@@ -312,6 +317,8 @@ pub struct RecipeReport {
     pub train_videos: usize,
     /// Extra (synthesised) videos fitted on ([`RecipeParams::train_only`]).
     pub extra_videos: usize,
+    /// Extra videos used for early stopping ([`RecipeParams::val_extra`]).
+    pub extra_val_videos: usize,
     pub val_videos: usize,
     pub singles: usize,
     /// (round, best early-stopping loss, pseudo-labelled repetitions used).
@@ -337,7 +344,11 @@ pub fn train_recipe(
     if videos.len() < p.train_only + 2 {
         return Err(DescribeError::Input("need at least 2 labelled real videos to train".into()));
     }
+    if p.val_extra > p.train_only {
+        return Err(DescribeError::Input(format!("val_extra ({}) must be <= train_only ({})", p.val_extra, p.train_only)));
+    }
     let n_real = videos.len() - p.train_only;
+    let n_fit = videos.len() - p.val_extra;
     let built;
     let cache = match cache {
         Some(c) if c.len() == videos.len() => c,
@@ -356,7 +367,7 @@ pub fn train_recipe(
     let mut tr_i = tr_i.to_vec();
     tr_i.sort();
     let real_tr = tr_i.clone();
-    tr_i.extend(n_real..videos.len());
+    tr_i.extend(n_real..n_fit);
     let all_cycles = |v: usize| -> Vec<Cycle> {
         let l = &videos[v].1;
         l.cycles.iter().zip(&l.cycle_types).enumerate().map(|(k, (&(a, b), c))| (a, b, c.clone(), k)).collect()
@@ -382,7 +393,7 @@ pub fn train_recipe(
                 k.sort_by_key(|x| x.3);
             }
             // Extra (synthesised) videos come with every boundary.
-            for v in n_real..videos.len() {
+            for v in n_real..n_fit {
                 known[v] = all_cycles(v);
             }
         }
@@ -405,6 +416,10 @@ pub fn train_recipe(
         let mixes = epoch_examples(&val_items, &cache1, concepts, &aug1, &mut vr)?;
         val.extend(mixes.into_iter().skip(val_items.len()));
     }
+    // Early-stopping extra videos, whole (after the mixes, which are drawn from the real ones).
+    for v in n_fit..videos.len() {
+        val.push(Example { feats: cache[v].variants[0].feats.clone(), labels: labels_of(&videos[v].1.cycle_types, concepts)? });
+    }
     // Feature normalisation from the identity variant of the fitting videos.
     let norm = crate::features::FeatureNorm::fit(real_tr.iter().map(|&v| cache[v].variants[0].feats.as_slice()));
     let mut cfg = ModelConfig::new(concepts.to_vec(), p.ws, p.hidden, p.context, p.input, norm);
@@ -413,7 +428,8 @@ pub fn train_recipe(
     }
     let mut report = RecipeReport {
         train_videos: real_tr.len(),
-        extra_videos: p.train_only,
+        extra_videos: p.train_only - p.val_extra,
+        extra_val_videos: p.val_extra,
         val_videos: val_i.len(),
         singles,
         rounds: Vec::new(),

@@ -78,6 +78,12 @@ fn extra_training_videos_are_fitted_on_but_never_validated_or_normalised_on() {
     let (with, rep) = train_recipe(&all, None, &concepts, &pe, &mut |_, _| {}).unwrap();
     assert_eq!((rep.extra_videos, rep.train_videos, rep.val_videos), (3, rep0.train_videos, rep0.val_videos));
     assert_eq!(with.config.norm, plain.config.norm, "normalisation from the real fitting videos only");
+    // The last extra video for early stopping instead: one fewer fitted on, same real split.
+    let pv = RecipeParams { train_only: extra.len(), val_extra: 1, ..p.clone() };
+    let (_, rep) = train_recipe(&all, None, &concepts, &pv, &mut |_, _| {}).unwrap();
+    assert_eq!((rep.extra_videos, rep.extra_val_videos, rep.val_videos), (2, 1, rep0.val_videos));
+    let pv = RecipeParams { train_only: 1, val_extra: 2, ..p.clone() };
+    assert!(train_recipe(&all, None, &concepts, &pv, &mut |_, _| {}).is_err());
     // Fewer than 2 real videos is an error, whatever the extras.
     let pe = RecipeParams { train_only: all.len() - 1, ..p };
     let e = train_recipe(&all, None, &concepts, &pe, &mut |_, _| {}).map(|_| ()).unwrap_err().to_string();

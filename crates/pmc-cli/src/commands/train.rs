@@ -23,6 +23,9 @@ pub struct Args {
     pub opts: RecipeOpts,
 }
 
+/// Synthesised training videos by default (`--synthetic`).
+pub const DEFAULT_SYNTHETIC: usize = 200;
+
 /// Recipe options shared by `pmc train` and `pmc eval describe`.
 #[derive(clap::Args, Clone)]
 pub struct RecipeOpts {
@@ -84,11 +87,17 @@ pub struct RecipeOpts {
     pub ensemble: u16,
     /// Also train on this many synthesised videos: random programs (1-3 blocks of 1-8
     /// repetitions, cov_f log-uniform in [0.01, 1]) synthesised from a concept library learnt on
-    /// the training videos' annotated repetitions, labelled with their own repetition spans.
-    /// They are fitted on only (never used for early stopping). Needs every repetition
-    /// annotated (not with --singles-per-concept).
-    #[arg(long, default_value_t = 0)]
-    pub synthetic: usize,
+    /// the training videos' annotated repetitions, padded with real unlabelled lead-in / lead-out
+    /// motion of the training videos, labelled with their own repetition spans; fitted on only
+    /// (never early-stopping videos). Default: 200, or 0 with
+    /// --singles-per-concept (the library needs every repetition annotated; asking for them
+    /// there is an error). 0 = none.
+    #[arg(long)]
+    pub synthetic: Option<usize>,
+    /// With synthesised training videos: this many more, synthesised alike, join the real
+    /// early-stopping videos (whole), so the epoch is chosen for synthesised input too.
+    #[arg(long, default_value_t = 10)]
+    pub synthetic_val: usize,
     /// Print one line per epoch to stderr.
     #[arg(long)]
     pub verbose: bool,
@@ -110,10 +119,21 @@ impl RecipeOpts {
     /// The synthesised training videos' options (`--synthetic`), or an error when they cannot be
     /// combined with the other options.
     pub fn synthetic_options(&self, seed: u64) -> Result<pmc_concepts::augment::SyntheticOptions> {
-        if self.synthetic > 0 && self.singles_per_concept.is_some() {
-            return Err(anyhow!("--synthetic learns its concept library from every annotated repetition; it cannot be combined with --singles-per-concept"));
-        }
-        Ok(pmc_concepts::augment::SyntheticOptions { videos: self.synthetic, seed, ..Default::default() })
+        let videos = match (self.synthetic, self.singles_per_concept) {
+            (Some(n), Some(_)) if n > 0 => {
+                return Err(anyhow!("--synthetic learns its concept library from every annotated repetition; it cannot be combined with --singles-per-concept"))
+            }
+            (Some(n), _) => n,
+            (None, Some(_)) => 0,
+            (None, None) => DEFAULT_SYNTHETIC,
+        };
+        let videos = if videos > 0 { videos + self.synthetic_val } else { 0 };
+        Ok(pmc_concepts::augment::SyntheticOptions { videos, seed, ..Default::default() })
+    }
+
+    /// How many of [`RecipeOpts::synthetic_options`]'s videos are early-stopping videos.
+    pub fn synthetic_val_count(&self, so: &pmc_concepts::augment::SyntheticOptions) -> usize {
+        if so.videos > 0 { self.synthetic_val.min(so.videos) } else { 0 }
     }
 }
 
@@ -222,6 +242,7 @@ pub fn train_with_opts(
             eprintln!("{} synthetic training videos in {:.1} s", extra.len(), t0.elapsed().as_secs_f64());
         }
         p.train_only = extra.len();
+        p.val_extra = opts.synthetic_val_count(&so).min(extra.len());
         all.extend(extra);
     }
     Ok(train_recipe(&all, None, concepts, &p, progress)?)
@@ -240,15 +261,17 @@ pub fn run(a: Args) -> Result<()> {
     model.config.notes.insert("videos".into(), serde_json::json!(videos.len()));
     if rep.extra_videos > 0 {
         model.config.notes.insert("synthetic_videos".into(), serde_json::json!(rep.extra_videos));
+        model.config.notes.insert("synthetic_early_stopping_videos".into(), serde_json::json!(rep.extra_val_videos));
     }
     model.config.notes.insert("seed".into(), serde_json::json!(a.opts.seed));
     model.config.notes.insert("report".into(), serde_json::to_value(&rep)?);
     model.save_dir(&a.output)?;
     println!(
-        "trained on {} videos ({} for validation) and {} synthesised videos, {} single repetitions, rounds {:?}, {:.1} s -> {}",
+        "trained on {} videos ({} for validation) and {} synthesised videos ({} more for validation), {} single repetitions, rounds {:?}, {:.1} s -> {}",
         rep.train_videos,
         rep.val_videos,
         rep.extra_videos,
+        rep.extra_val_videos,
         rep.singles,
         rep.rounds,
         rep.seconds,
