@@ -78,7 +78,7 @@ fn eval_describe_over_several_seeds_reports_mean_and_std() {
         eprintln!("skipped: {} not found (../shared/data is absent)", ds.display());
         return;
     }
-    let out = pmc(&["eval", "describe", "../shared/data/repcount_dev", "--folds", "2", "--epochs", "1", "--eval-mixes", "2", "--seeds", "2", "--no-augment", "--mixes", "4", "--json"]);
+    let out = pmc(&["eval", "describe", "../shared/data/repcount_dev", "--folds", "2", "--epochs", "1", "--eval-mixes", "2", "--seeds", "2", "--no-augment", "--mixes", "4", "--synthetic", "3", "--synthetic-val", "1", "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
     assert_eq!(r["seeds"], 2);
@@ -86,6 +86,7 @@ fn eval_describe_over_several_seeds_reports_mean_and_std() {
     assert_eq!(runs.len(), 2);
     assert_eq!(runs[0]["options"]["seed"], 0);
     assert_eq!(runs[1]["options"]["seed"], 1);
+    assert_eq!(runs[0]["options"]["extra_training_videos"], true);
     let m = &r["summary"]["model"]["mae"];
     let vals: Vec<f64> = m["values"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
     assert_eq!(vals, vec![runs[0]["model"]["overall"]["mae"].as_f64().unwrap(), runs[1]["model"]["overall"]["mae"].as_f64().unwrap()]);
