@@ -347,9 +347,9 @@ fn reconstruct(prims: &[Primitive]) -> Vec<[f64; 2]> {
     out
 }
 
-/// Exact DTW between two pose sequences (frame-major, `j` joints each; cost: mean joint distance
-/// after removing each sequence's mean pose). Returns for every frame of `a` the mean index of the
-/// frames of `b` matched to it on the optimal path.
+/// Exact DTW ([`pmc_motion::dtw_path`]) between two pose sequences (frame-major, `j` joints each;
+/// cost: mean joint distance after removing each sequence's mean pose). Returns for every frame of
+/// `a` the mean index of the frames of `b` matched to it on the optimal path.
 fn dtw_map(a: &[[f64; 2]], b: &[[f64; 2]], j: usize) -> Vec<f64> {
     let centred = |x: &[[f64; 2]]| -> Vec<[f64; 2]> {
         let t = x.len() / j;
@@ -364,49 +364,21 @@ fn dtw_map(a: &[[f64; 2]], b: &[[f64; 2]], j: usize) -> Vec<f64> {
     };
     let (ca, cb) = (centred(a), centred(b));
     let (n, m) = (a.len() / j, b.len() / j);
-    let cost = |i: usize, k: usize| -> f64 {
-        (0..j).map(|q| dist(ca[i * j + q], cb[k * j + q])).sum::<f64>() / j as f64
-    };
-    let mut acc = vec![f64::INFINITY; n * m];
-    for i in 0..n {
-        for k in 0..m {
-            let prev = if i == 0 && k == 0 {
-                0.0
-            } else {
-                let mut best = f64::INFINITY;
-                if i > 0 {
-                    best = best.min(acc[(i - 1) * m + k]);
-                }
-                if k > 0 {
-                    best = best.min(acc[i * m + k - 1]);
-                }
-                if i > 0 && k > 0 {
-                    best = best.min(acc[(i - 1) * m + k - 1]);
-                }
-                best
-            };
-            acc[i * m + k] = prev + cost(i, k);
-        }
-    }
-    // Backtrack (ties prefer the diagonal, then `a`'s step, so the path is deterministic).
+    let cost = |i: usize, k: usize| -> f64 { (0..j).map(|q| dist(ca[i * j + q], cb[k * j + q])).sum::<f64>() / j as f64 };
     let (mut sum, mut cnt) = (vec![0.0; n], vec![0usize; n]);
-    let (mut i, mut k) = (n - 1, m - 1);
-    loop {
-        sum[i] += k as f64;
-        cnt[i] += 1;
-        if i == 0 && k == 0 {
-            break;
+    // Reconstructed curves are finite, so a path always exists; without one, map linearly.
+    match pmc_motion::dtw_path(n, m, cost) {
+        Some((_, path)) => {
+            for (i, k) in path {
+                sum[i] += k as f64;
+                cnt[i] += 1;
+            }
         }
-        let diag = if i > 0 && k > 0 { acc[(i - 1) * m + k - 1] } else { f64::INFINITY };
-        let up = if i > 0 { acc[(i - 1) * m + k] } else { f64::INFINITY };
-        let left = if k > 0 { acc[i * m + k - 1] } else { f64::INFINITY };
-        if diag <= up && diag <= left {
-            i -= 1;
-            k -= 1;
-        } else if up <= left {
-            i -= 1;
-        } else {
-            k -= 1;
+        None => {
+            for i in 0..n {
+                sum[i] = (i * m.saturating_sub(1)) as f64 / n.saturating_sub(1).max(1) as f64;
+                cnt[i] = 1;
+            }
         }
     }
     sum.iter().zip(&cnt).map(|(s, &c)| s / c as f64).collect()

@@ -92,42 +92,8 @@ pub fn dtw(a: &[Vec<[f64; 2]>], b: &[Vec<[f64; 2]>]) -> Result<(f64, Vec<(usize,
     if jn == 0 || a.iter().chain(b).any(|f| f.len() != jn) {
         return Err(Error::Input("DTW: every frame needs the same non-zero number of joints".into()));
     }
-    let mut d = vec![f64::INFINITY; n * m];
-    for i in 0..n {
-        for j in 0..m {
-            let c = pose_distance(&a[i], &b[j]);
-            let best = if i == 0 && j == 0 {
-                0.0
-            } else {
-                let diag = if i > 0 && j > 0 { d[(i - 1) * m + j - 1] } else { f64::INFINITY };
-                let up = if i > 0 { d[(i - 1) * m + j] } else { f64::INFINITY };
-                let left = if j > 0 { d[i * m + j - 1] } else { f64::INFINITY };
-                diag.min(up).min(left)
-            };
-            d[i * m + j] = c + best;
-        }
-    }
-    if !d[n * m - 1].is_finite() {
-        return Err(Error::Input("DTW: non-finite cost (NaN or infinite coordinates)".into()));
-    }
-    let mut path = vec![(n - 1, m - 1)];
-    let (mut i, mut j) = (n - 1, m - 1);
-    while i > 0 || j > 0 {
-        let diag = if i > 0 && j > 0 { d[(i - 1) * m + j - 1] } else { f64::INFINITY };
-        let up = if i > 0 { d[(i - 1) * m + j] } else { f64::INFINITY };
-        let left = if j > 0 { d[i * m + j - 1] } else { f64::INFINITY };
-        if diag <= up && diag <= left {
-            i -= 1;
-            j -= 1;
-        } else if up <= left {
-            i -= 1;
-        } else {
-            j -= 1;
-        }
-        path.push((i, j));
-    }
-    path.reverse();
-    Ok((d[n * m - 1], path))
+    pmc_motion::dtw_path(n, m, |i, j| pose_distance(&a[i], &b[j]))
+        .ok_or_else(|| Error::Input("DTW: non-finite cost (NaN or infinite coordinates)".into()))
 }
 
 /// The two sequences warped onto a DTW path (both of the path's length).

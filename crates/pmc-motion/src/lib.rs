@@ -19,11 +19,13 @@
 //! Architecture invariant: this crate does no I/O and depends on no other pmc crate.
 
 mod dataset;
+pub mod dtw;
 pub mod preprocess;
 mod sequence;
 mod skeleton;
 
 pub use dataset::{Dataset, Item, Labels};
+pub use dtw::dtw_path;
 pub use preprocess::{interpolate_missing, to_canonical, CanonicalTransform};
 pub use sequence::{CoordSpace, Sequence, SourceMeta};
 pub use skeleton::Layout;
