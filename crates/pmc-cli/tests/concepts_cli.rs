@@ -74,3 +74,20 @@ fn bad_programs_and_libraries_are_one_line_errors() {
     assert!(!d.join("x.npy").exists(), "no output on error");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn bundled_round_trip_meets_its_targets() {
+    // The round trip with the bundled model and library (no shared data needed):
+    // >= 80% exact transcripts, >= 95% right concepts, continuity on every program.
+    let out = Command::new(env!("CARGO_BIN_EXE_pmc"))
+        .args(["eval", "roundtrip", "--json"])
+        .current_dir(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.."))
+        .output()
+        .expect("run pmc");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(r["programs"], 100);
+    assert!(r["exact"].as_u64().unwrap() >= 80, "exact {}", r["exact"]);
+    assert!(r["concepts_right"].as_u64().unwrap() >= 95, "concepts {}", r["concepts_right"]);
+    assert_eq!(r["continuous"], 100);
+}
