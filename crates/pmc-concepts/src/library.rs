@@ -384,6 +384,23 @@ fn dtw_map(a: &[[f64; 2]], b: &[[f64; 2]], j: usize) -> Vec<f64> {
     sum.iter().zip(&cnt).map(|(s, &c)| s / c as f64).collect()
 }
 
+/// The medoid of `occ` (least summed 4-point distance to the others; the first of equals) and the
+/// n x n distance matrix (row-major; infinite between occurrences of different shapes).
+fn medoid(occ: &[&Occurrence]) -> (usize, Vec<f64>) {
+    let n = occ.len();
+    let mut dm = vec![0.0; n * n];
+    for a in 0..n {
+        for b in a + 1..n {
+            let d = occurrence_distance(&occ[a].primitives, &occ[b].primitives).unwrap_or(f64::INFINITY);
+            dm[a * n + b] = d;
+            dm[b * n + a] = d;
+        }
+    }
+    let row = |a: usize| -> f64 { dm[a * n..(a + 1) * n].iter().sum() };
+    let m = (0..n).min_by(|&a, &b| row(a).total_cmp(&row(b))).unwrap_or(0);
+    (m, dm)
+}
+
 /// [`Align::Dtw`]: every occurrence (all of length l, at least one) refitted at the medoid's
 /// primitive boundaries carried over by DTW. The medoid itself is returned unchanged.
 fn align_to_medoid(kept: &[&Occurrence]) -> Vec<Vec<Primitive>> {
@@ -393,15 +410,7 @@ fn align_to_medoid(kept: &[&Occurrence]) -> Vec<Vec<Primitive>> {
     if l < 2 || n < 2 {
         return kept.iter().map(|o| o.primitives.clone()).collect();
     }
-    let mut dsum = vec![0.0; n];
-    for a in 0..n {
-        for b in a + 1..n {
-            let d = occurrence_distance(&kept[a].primitives, &kept[b].primitives).unwrap_or(f64::INFINITY);
-            dsum[a] += d;
-            dsum[b] += d;
-        }
-    }
-    let medoid = (0..n).min_by(|&a, &b| dsum[a].total_cmp(&dsum[b])).unwrap_or(0);
+    let (medoid, _) = medoid(kept);
     let mp = &kept[medoid].primitives;
     let m0 = mp[0].start_frame;
     let mframes = reconstruct(mp);
@@ -516,21 +525,7 @@ impl ConceptLibrary {
                 // coherent group (one camera view, one style), so per-index means stay in phase.
                 let occ: Vec<&Occurrence> = scored.iter().map(|x| x.1).collect();
                 let n = occ.len();
-                let mut dm = vec![0.0; n * n];
-                for a in 0..n {
-                    for b in a + 1..n {
-                        let d = occurrence_distance(&occ[a].primitives, &occ[b].primitives).unwrap_or(f64::INFINITY);
-                        dm[a * n + b] = d;
-                        dm[b * n + a] = d;
-                    }
-                }
-                let medoid = (0..n)
-                    .min_by(|&a, &b| {
-                        let sa: f64 = dm[a * n..(a + 1) * n].iter().sum();
-                        let sb: f64 = dm[b * n..(b + 1) * n].iter().sum();
-                        sa.total_cmp(&sb)
-                    })
-                    .unwrap_or(0);
+                let (medoid, dm) = medoid(&occ);
                 let mut order: Vec<usize> = (0..n).collect();
                 order.sort_by(|&a, &b| dm[medoid * n + a].total_cmp(&dm[medoid * n + b]));
                 // At most the closer half of them: with few occurrences, keeping them all would

@@ -81,8 +81,8 @@ fn run_describe(a: DescribeArgs) -> Result<()> {
             let mut p = a.opts.params();
             p.seed = a.opts.seed + k;
             p.train.seed = p.seed;
-            let so = a.opts.synthetic_options(p.seed)?;
-            p.val_extra = a.opts.synthetic_val_count(&so);
+            let (so, val) = a.opts.synthetic_options(p.seed)?;
+            p.val_extra = val;
             let extract = p.extract;
             let extra: Option<pmc_describe::cv::ExtraVideos> = (so.videos > 0).then(|| {
                 let f: pmc_describe::cv::ExtraVideos = std::sync::Arc::new(move |tr: &[(pmc_motion::Sequence, pmc_motion::Labels)], seed: u64| {

@@ -116,9 +116,10 @@ impl Default for RecipeOpts {
 }
 
 impl RecipeOpts {
-    /// The synthesised training videos' options (`--synthetic`), or an error when they cannot be
-    /// combined with the other options.
-    pub fn synthetic_options(&self, seed: u64) -> Result<pmc_concepts::augment::SyntheticOptions> {
+    /// The synthesised videos `--synthetic` / `--synthetic-val` ask for: their options (fitting
+    /// and early-stopping videos together) and how many of them, the last, are early-stopping
+    /// videos; an error when they cannot be combined with the other options.
+    pub fn synthetic_options(&self, seed: u64) -> Result<(pmc_concepts::augment::SyntheticOptions, usize)> {
         let videos = match (self.synthetic, self.singles_per_concept) {
             (Some(n), Some(_)) if n > 0 => {
                 return Err(anyhow!("--synthetic learns its concept library from every annotated repetition; it cannot be combined with --singles-per-concept"))
@@ -127,13 +128,8 @@ impl RecipeOpts {
             (None, Some(_)) => 0,
             (None, None) => DEFAULT_SYNTHETIC,
         };
-        let videos = if videos > 0 { videos + self.synthetic_val } else { 0 };
-        Ok(pmc_concepts::augment::SyntheticOptions { videos, seed, ..Default::default() })
-    }
-
-    /// How many of [`RecipeOpts::synthetic_options`]'s videos are early-stopping videos.
-    pub fn synthetic_val_count(&self, so: &pmc_concepts::augment::SyntheticOptions) -> usize {
-        if so.videos > 0 { self.synthetic_val.min(so.videos) } else { 0 }
+        let val = if videos > 0 { self.synthetic_val } else { 0 };
+        Ok((pmc_concepts::augment::SyntheticOptions { videos: videos + val, seed, ..Default::default() }, val))
     }
 }
 
@@ -233,18 +229,19 @@ pub fn train_with_opts(
     progress: &mut dyn FnMut(&str, &pmc_describe::train::EpochLog),
 ) -> Result<(pmc_describe::model::Model, pmc_describe::recipe::RecipeReport)> {
     let mut p = opts.params();
-    let so = opts.synthetic_options(p.seed)?;
-    let mut all = videos.to_vec();
-    if so.videos > 0 {
-        let t0 = std::time::Instant::now();
-        let extra = pmc_concepts::augment::synthetic_from_videos(videos, &p.extract, &so).map_err(|e| anyhow!("synthetic training videos: {e}"))?;
-        if opts.verbose {
-            eprintln!("{} synthetic training videos in {:.1} s", extra.len(), t0.elapsed().as_secs_f64());
-        }
-        p.train_only = extra.len();
-        p.val_extra = opts.synthetic_val_count(&so).min(extra.len());
-        all.extend(extra);
+    let (so, val) = opts.synthetic_options(p.seed)?;
+    if so.videos == 0 {
+        return Ok(train_recipe(videos, None, concepts, &p, progress)?);
     }
+    let t0 = std::time::Instant::now();
+    let extra = pmc_concepts::augment::synthetic_from_videos(videos, &p.extract, &so).map_err(|e| anyhow!("synthetic training videos: {e}"))?;
+    if opts.verbose {
+        eprintln!("{} synthetic training videos in {:.1} s", extra.len(), t0.elapsed().as_secs_f64());
+    }
+    p.train_only = extra.len();
+    p.val_extra = val;
+    let mut all = videos.to_vec();
+    all.extend(extra);
     Ok(train_recipe(&all, None, concepts, &p, progress)?)
 }
 
