@@ -6,7 +6,7 @@
 use crate::describe::{learn_with, LearnOptions, OccurrenceSource};
 use crate::library::{ConceptLibrary, LearnParams};
 use crate::roundtrip::random_program;
-use crate::synth::{synthesize, SynthOptions};
+use crate::synth::{synthesize, StartPose, SynthOptions};
 use crate::{Error, Result};
 use pmc_motion::{Dataset, Item, Labels, Sequence};
 use pmc_primitives::ExtractParams;
@@ -31,12 +31,14 @@ pub struct SyntheticOptions {
     /// (each joined by a linear cross-fade), so the network also sees real idle motion, turning
     /// and walking next to synthesised repetitions; 0 = none. Needs source videos.
     pub max_idle: usize,
+    /// Start pose of the synthesised blocks ([`SynthOptions::start`]).
+    pub start: StartPose,
     pub seed: u64,
 }
 
 impl Default for SyntheticOptions {
     fn default() -> SyntheticOptions {
-        SyntheticOptions { videos: 0, max_blocks: 3, max_count: 8, cov_f: (0.01, 1.0), max_hold: 30, max_idle: 90, seed: 0 }
+        SyntheticOptions { videos: 0, max_blocks: 3, max_count: 8, cov_f: (0.01, 1.0), max_hold: 30, max_idle: 90, start: StartPose::Auto, seed: 0 }
     }
 }
 
@@ -56,7 +58,7 @@ pub fn synthetic_videos(lib: &ConceptLibrary, idle_from: &[(Sequence, Labels)], 
         let prog = random_program(&names, opts.max_blocks, opts.max_count, &mut rng);
         let cov_f = (lo.ln() + (hi.ln() - lo.ln()) * rng.random::<f64>()).exp();
         let hold = rng.random_range(0..=opts.max_hold);
-        let so = SynthOptions { seed: opts.seed.wrapping_mul(7919).wrapping_add(i as u64), cov_f, hold, ..SynthOptions::default() };
+        let so = SynthOptions { seed: opts.seed.wrapping_mul(7919).wrapping_add(i as u64), cov_f, hold, start: opts.start, ..SynthOptions::default() };
         let syn = synthesize(lib, &prog, &so)?;
         let mut seq = pmc_describe::features::prepare(&syn.sequence()?)?;
         let mut offset = 0;

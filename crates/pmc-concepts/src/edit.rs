@@ -20,7 +20,7 @@
 use crate::describe::spans;
 use crate::library::ConceptLibrary;
 use crate::program::{BlockSpec, Program, MAX_COUNT};
-use crate::synth::{sample_pose, sample_relative, Builder, OutRepetition, SynthOptions, Synthesis};
+use crate::synth::{nearest_real_pose, real_pose, sample_pose, sample_relative, Builder, OutRepetition, StartPose, SynthOptions, Synthesis};
 use crate::{dist, Error, Result};
 use pmc_describe::pipeline::Description;
 use pmc_motion::Layout;
@@ -328,6 +328,7 @@ impl Timeline {
             }
         };
         let mut prev_concept: Option<String> = None;
+        let mut block_pose: Option<Vec<[f64; 2]>> = None;
         for (i, it) in self.items.iter().enumerate() {
             let f0 = b.frame;
             let k0 = b.prims.len();
@@ -366,13 +367,29 @@ impl Timeline {
                 }
                 Item::Rep { block, concept, prims: None, speed } => {
                     let c = lib.get(concept)?;
-                    let start = sample_pose(c, opts.cov_f, &mut rng);
-                    if prev_concept.as_deref() != Some(concept.as_str()) {
+                    let new_block = prev_concept.as_deref() != Some(concept.as_str());
+                    // A real start pose is chosen once per run of sampled repetitions of a concept,
+                    // which close back onto it: the stored one nearest to the pose the edit is at
+                    // (the input's own body, as near as the library has it). Gaussian ones are
+                    // drawn for every repetition.
+                    let real = opts.start.resolve(c) == StartPose::Real;
+                    let start = if real {
+                        match (&block_pose, new_block, b.pose()) {
+                            (Some(p), false, _) => p.clone(),
+                            (_, _, Some(cur)) => nearest_real_pose(c, &cur)?,
+                            (_, _, None) => real_pose(c, &mut rng)?,
+                        }
+                    } else {
+                        sample_pose(c, opts.cov_f, &mut rng)
+                    };
+                    block_pose = real.then(|| start.clone());
+                    if new_block {
                         b.blend_to(&start, false);
                     }
                     let rel = sample_relative(c, j, opts.cov_f, time_scale, &mut rng);
                     let end = match self.items.get(i + 1).and_then(start_of) {
                         Some(next_real) => next_real,
+                        None if real => start.clone(),
                         None => sample_pose(c, opts.cov_f, &mut rng),
                     };
                     let total = real_len(*block).map(|n| n.max(1)).or_else(|| {

@@ -35,9 +35,9 @@ pub mod roundtrip;
 pub mod synth;
 
 pub use edit::{EditOp, Timeline};
-pub use library::{Align, ConceptLibrary, ConceptModel, ConceptReport, Fallback, LearnParams, Occurrence};
+pub use library::{Align, ConceptLibrary, ConceptModel, ConceptReport, Fallback, LearnParams, Occurrence, StartPoses};
 pub use program::{BlockSpec, Program};
-pub use synth::{max_frame_step, synthesize, SynthOptions, Synthesis};
+pub use synth::{max_frame_step, synthesize, StartPose, SynthOptions, Synthesis};
 
 /// Errors of concept learning, synthesis and editing; each is one line.
 #[derive(Debug, thiserror::Error)]

@@ -119,6 +119,11 @@ pub struct ConceptModel {
     pub length: usize,
     /// Absolute start pose of a repetition (2J numbers: x0, y0, x1, y1, ...).
     pub start_pose: Gaussian,
+    /// The start poses of the kept occurrences themselves (2J numbers each), for synthesis that
+    /// starts from a real body rather than the mean one ([`crate::StartPose::Real`]). Empty in
+    /// libraries written before they were stored.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub start_poses: Vec<Vec<f64>>,
     /// One Gaussian per primitive index (6J + 1 numbers: per joint P1-P0, P2-P0, P3-P0; duration).
     pub primitives: Vec<Gaussian>,
     pub report: ConceptReport,
@@ -154,6 +159,26 @@ pub struct LearnParams {
     /// Gaussians are fitted. Files written before this option read as `none`.
     #[serde(default)]
     pub align: Align,
+    /// Whose start poses each concept stores for real-start synthesis
+    /// ([`crate::StartPose::Real`]). Files written before this option read as `kept`.
+    #[serde(default)]
+    pub start_poses: StartPoses,
+}
+
+/// The occurrences whose start poses a concept stores.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StartPoses {
+    /// The kept occurrences, whose primitives the Gaussians are fitted on: body, camera view and
+    /// movement come from the same group.
+    #[default]
+    Kept,
+    /// Every occurrence found for the concept (any length, before filtering): more bodies and
+    /// views than the movement model was fitted on.
+    All,
+    /// None: the library holds fitted parameters only (the bundled one: stored start poses would
+    /// be frames of its training data); real-start synthesis is then unavailable.
+    None,
 }
 
 /// Phase alignment of the kept occurrences before fitting (a departure from the supplementary,
@@ -186,7 +211,7 @@ pub enum Fallback {
 
 impl Default for LearnParams {
     fn default() -> LearnParams {
-        LearnParams { similarity_threshold: 8.0, min_kept: 20, fallback: Fallback::Medoid, align: Align::None }
+        LearnParams { similarity_threshold: 8.0, min_kept: 20, fallback: Fallback::Medoid, align: Align::None, start_poses: StartPoses::Kept }
     }
 }
 
@@ -493,6 +518,8 @@ impl ConceptLibrary {
                 continue;
             };
             rep.length = l_star;
+            let all_starts: Vec<Vec<f64>> =
+                d.iter().map(|o| o.primitives[0].curves.iter().flat_map(|c| c.points[0]).collect()).collect();
             let d1: Vec<&Occurrence> = d.into_iter().filter(|o| o.primitives.len() == l_star).collect();
             rep.after_length = d1.len();
             let refs: Vec<&Occurrence> = references
@@ -561,7 +588,12 @@ impl ConceptLibrary {
                 let samples: Vec<Vec<f64>> = kept.iter().map(|o| relative_params(&o.primitives[l])).collect();
                 prims.push(Gaussian::fit(&samples).ok_or_else(|| Error::Learn(format!("{name}: primitive {l}")))?);
             }
-            let mut model = ConceptModel { name: name.clone(), length: l_star, start_pose, primitives: prims, report: rep };
+            let mut model =
+                ConceptModel { name: name.clone(), length: l_star, start_pose, start_poses: match params.start_poses {
+                    StartPoses::Kept => starts,
+                    StartPoses::All => all_starts,
+                    StartPoses::None => Vec::new(),
+                }, primitives: prims, report: rep };
             let occ_ext = kept.iter().map(|o| extent(&o.primitives)).sum::<f64>() / kept.len() as f64;
             model.report.amplitude_ratio = (occ_ext > 1e-9).then(|| extent(&mean_repetition(&model)) / occ_ext);
             concepts.push(model);
@@ -606,6 +638,13 @@ impl ConceptLibrary {
                 m
             };
             c.start_pose = flip(&c.start_pose, 2, true);
+            for p in &mut c.start_poses {
+                let src = p.clone();
+                for jj in 0..j {
+                    p[2 * jj] = 512.0 - src[2 * twin[jj]];
+                    p[2 * jj + 1] = src[2 * twin[jj] + 1];
+                }
+            }
             c.primitives = c.primitives.iter().map(|g| flip(g, 6, false)).collect();
         }
         out
@@ -652,6 +691,14 @@ impl ConceptLibrary {
                 )));
             }
             c.start_pose.validate(2 * j, &format!("concept '{}' start pose", c.name))?;
+            if let Some(k) = c.start_poses.iter().position(|p| p.len() != 2 * j || p.iter().any(|v| !v.is_finite())) {
+                return Err(Error::Library(format!(
+                    "concept '{}' real start pose {k}: {} numbers or a non-finite one, expected {} finite",
+                    c.name,
+                    c.start_poses[k].len(),
+                    2 * j
+                )));
+            }
             for (l, g) in c.primitives.iter().enumerate() {
                 g.validate(6 * j + 1, &format!("concept '{}' primitive {l}", c.name))?;
                 if g.mean[6 * j] < 1.0 {

@@ -31,11 +31,13 @@ pub struct RoundTripOptions {
     pub max_step: f64,
     /// [`SynthOptions::hold`].
     pub hold: usize,
+    /// [`SynthOptions::start`].
+    pub start: crate::StartPose,
 }
 
 impl Default for RoundTripOptions {
     fn default() -> RoundTripOptions {
-        RoundTripOptions { programs: 100, seed: 0, max_blocks: 3, max_count: 5, cov_f: 0.01, max_step: 40.0, hold: crate::synth::HOLD_FRAMES }
+        RoundTripOptions { programs: 100, seed: 0, max_blocks: 3, max_count: 5, cov_f: 0.01, max_step: 40.0, hold: crate::synth::HOLD_FRAMES, start: crate::synth::DEFAULT_START }
     }
 }
 
@@ -184,6 +186,7 @@ pub fn run(
             seed: opts.seed.wrapping_mul(1000).wrapping_add(i as u64),
             cov_f: opts.cov_f,
             hold: opts.hold,
+            start: opts.start,
             ..SynthOptions::default()
         };
         let mut seq = synthesize(lib, &prog, &so)?.sequence()?;

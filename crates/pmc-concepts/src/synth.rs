@@ -14,7 +14,7 @@ use crate::program::Program;
 use crate::{dist, Error, Result};
 use pmc_motion::{Layout, Sequence};
 use pmc_primitives::{ConcreteProgram, CubicBezier, Primitive};
-use rand::SeedableRng;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 /// Options of [`synthesize`].
@@ -35,11 +35,64 @@ pub struct SynthOptions {
     /// Frames the first pose is held before the first repetition and the last pose after the last
     /// one (real recordings start and end at rest; 0 = none).
     pub hold: usize,
+    /// Where a block of sampled repetitions starts and what each repetition closes onto.
+    pub start: StartPose,
+}
+
+/// The start pose of a block of sampled repetitions.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StartPose {
+    /// `Real` for a concept that stores real start poses, `Gaussian` for one that does not (the
+    /// bundled library stores none: they would be frames of its training data). The default
+    /// ([`DEFAULT_START`]).
+    #[default]
+    Auto,
+    /// Drawn from the concept's start-pose Gaussian N(mu, cov_f sigma^2), a fresh draw for each
+    /// repetition's end: near the mean body at small cov_f.
+    Gaussian,
+    /// One of the learnt occurrences' own start poses, drawn uniformly per block (a real body and
+    /// camera view); every repetition of the block closes back onto it. cov_f still scales the
+    /// movement. An error for a concept that stores none.
+    Real,
+}
+
+impl StartPose {
+    /// What this is for concept `c`: `Auto` resolved, the others as they are.
+    pub fn resolve(self, c: &ConceptModel) -> StartPose {
+        match self {
+            StartPose::Auto if c.start_poses.is_empty() => StartPose::Gaussian,
+            StartPose::Auto => StartPose::Real,
+            other => other,
+        }
+    }
+}
+
+impl std::str::FromStr for StartPose {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<StartPose, String> {
+        match s {
+            "auto" => Ok(StartPose::Auto),
+            "gaussian" => Ok(StartPose::Gaussian),
+            "real" => Ok(StartPose::Real),
+            _ => Err(format!("unknown start pose '{s}' (expected auto, gaussian or real)")),
+        }
+    }
+}
+
+impl std::fmt::Display for StartPose {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            StartPose::Auto => "auto",
+            StartPose::Gaussian => "gaussian",
+            StartPose::Real => "real",
+        })
+    }
 }
 
 impl Default for SynthOptions {
     fn default() -> SynthOptions {
-        SynthOptions { cov_f: 0.01, seed: 0, fps: 30.0, timing: None, blend_threshold: 12.0, max_step: 30.0, hold: HOLD_FRAMES }
+        SynthOptions { cov_f: 0.01, seed: 0, fps: 30.0, timing: None, blend_threshold: 12.0, max_step: 30.0, hold: HOLD_FRAMES, start: DEFAULT_START }
     }
 }
 
@@ -65,6 +118,9 @@ impl SynthOptions {
 
 /// Peak joint speed of a blend as a fraction of `max_step` (smoothstep peaks at 1.5 x its mean).
 const BLEND_SPEED: f64 = 0.5;
+
+/// Default of [`SynthOptions::start`].
+pub const DEFAULT_START: StartPose = StartPose::Auto;
 
 /// Default of [`SynthOptions::hold`].
 pub const HOLD_FRAMES: usize = 0;
@@ -296,9 +352,40 @@ pub(crate) fn sample_relative(
         .collect()
 }
 
-/// Samples a start pose.
+/// Samples a start pose from the concept's Gaussian.
 pub(crate) fn sample_pose(c: &ConceptModel, cov_f: f64, rng: &mut ChaCha8Rng) -> Vec<[f64; 2]> {
     c.start_pose.sample(cov_f, rng).chunks_exact(2).map(|p| [p[0], p[1]]).collect()
+}
+
+/// One of the concept's real start poses, drawn uniformly.
+pub(crate) fn real_pose(c: &ConceptModel, rng: &mut ChaCha8Rng) -> Result<Vec<[f64; 2]>> {
+    if c.start_poses.is_empty() {
+        return Err(Error::Option(format!(
+            "concept '{}' stores no real start poses (library learnt before they were kept): relearn it or use the gaussian start pose (--start gaussian)",
+            c.name
+        )));
+    }
+    let k = rng.random_range(0..c.start_poses.len());
+    Ok(c.start_poses[k].chunks_exact(2).map(|p| [p[0], p[1]]).collect())
+}
+
+/// The concept's real start pose nearest to `pose` (mean joint distance; ties to the first).
+pub(crate) fn nearest_real_pose(c: &ConceptModel, pose: &[[f64; 2]]) -> Result<Vec<[f64; 2]>> {
+    if c.start_poses.is_empty() {
+        return real_pose(c, &mut ChaCha8Rng::seed_from_u64(0));
+    }
+    let d = |p: &[f64]| -> f64 { p.chunks_exact(2).zip(pose).map(|(a, b)| dist([a[0], a[1]], *b)).sum() };
+    let best = c.start_poses.iter().min_by(|a, b| d(a).total_cmp(&d(b))).expect("non-empty");
+    Ok(best.chunks_exact(2).map(|p| [p[0], p[1]]).collect())
+}
+
+/// The start pose of a block and the pose each of its repetitions closes onto (`None`: a fresh
+/// Gaussian draw per repetition).
+pub(crate) fn block_start(c: &ConceptModel, opts: &SynthOptions, rng: &mut ChaCha8Rng) -> Result<(Vec<[f64; 2]>, bool)> {
+    match opts.start.resolve(c) {
+        StartPose::Real => Ok((real_pose(c, rng)?, true)),
+        _ => Ok((sample_pose(c, opts.cov_f, rng), false)),
+    }
 }
 
 /// Synthesises a program: every repetition sampled index by index from its concept's Gaussians.
@@ -322,14 +409,14 @@ pub fn synthesize(lib: &ConceptLibrary, program: &Program, opts: &SynthOptions) 
     let mut k = 0usize;
     for (bi, block) in program.blocks.iter().enumerate() {
         let c = lib.get(&block.concept)?;
-        let start = sample_pose(c, opts.cov_f, &mut rng);
+        let (start, close_on_start) = block_start(c, opts, &mut rng)?;
         if bi == 0 && opts.hold > 0 {
             b.push(start.iter().map(|&p| CubicBezier::constant(p)).collect(), opts.hold);
         }
         b.blend_to(&start, false);
         for _ in 0..block.count {
             let rel = sample_relative(c, j, opts.cov_f, time_scale, &mut rng);
-            let end = sample_pose(c, opts.cov_f, &mut rng);
+            let end = if close_on_start { start.clone() } else { sample_pose(c, opts.cov_f, &mut rng) };
             let total = opts.timing.as_ref().map(|t| t[k % t.len()]);
             let f0 = b.frame;
             let range = b.push_relative(&rel, &start, Some(&end), total);

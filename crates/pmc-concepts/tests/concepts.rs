@@ -159,12 +159,13 @@ fn unedited_repetitions_are_unchanged_frame_for_frame() {
     let (_, _, cp, tl) = sim_edit_case();
     let orig = tl.render(lib, &opts(0)).unwrap();
     let orig_seq = orig.sequence().unwrap();
-    for ops in ["count 1 5", "count 2 2", "insert 2 push_up x2", "delete 1", "speed 2 1.5", "replace 1 push_up", "count 1 6; delete 2; insert 1 jump_jack x2"] {
+    let all_ops = ["count 1 5", "count 2 2", "insert 2 push_up x2", "delete 1", "speed 2 1.5", "replace 1 push_up", "count 1 6; delete 2; insert 1 jump_jack x2"];
+    for (ops, start) in all_ops.iter().flat_map(|o| [(*o, pmc_concepts::StartPose::Gaussian), (*o, pmc_concepts::StartPose::Real)]) {
         let mut t = tl.clone();
         for op in parse_ops(ops, &names).unwrap() {
             t.apply(&op, &names).unwrap();
         }
-        let out = t.render(lib, &opts(3)).unwrap();
+        let out = t.render(lib, &SynthOptions { start, ..opts(3) }).unwrap();
         let seq = out.sequence().unwrap();
         let step = max_frame_step(&seq);
         let orig_step = max_frame_step(&orig_seq);
@@ -260,4 +261,93 @@ fn repcount_library_synthesises_continuous_motion() {
     t.apply(&EditOp::Count { block: 1, count: tl.program().num_repetitions() + 2 }, &lib.names()).unwrap();
     let out = t.render(&lib, &opts(0)).unwrap();
     assert_eq!(out.repetitions.iter().filter(|r| !r.real).count(), 2);
+}
+
+#[test]
+fn real_start_poses_are_kept_occurrences_and_blocks_close_onto_them() {
+    use pmc_concepts::StartPose;
+    let lib = sim_lib();
+    for c in &lib.concepts {
+        // One stored start pose per kept occurrence, each 2J numbers; their mean is the Gaussian's.
+        assert_eq!(c.start_poses.len(), c.report.after_similarity, "{}", c.name);
+        let j2 = 2 * lib.layout.num_joints();
+        assert!(c.start_poses.iter().all(|p| p.len() == j2));
+        for d in 0..j2 {
+            let m = c.start_poses.iter().map(|p| p[d]).sum::<f64>() / c.start_poses.len() as f64;
+            assert!((m - c.start_pose.mean[d]).abs() < 1e-9);
+        }
+    }
+    let p = Program::parse("squat x3; jump_jack x2", &lib.names()).unwrap();
+    let o = SynthOptions { start: StartPose::Real, ..opts(4) };
+    let s = synthesize(lib, &p, &o).unwrap();
+    let seq = s.sequence().unwrap();
+    assert!(max_frame_step(&seq) <= MAX_STEP);
+    let pose_at = |t: usize| -> Vec<f64> { seq.frame(t).iter().flat_map(|q| [q[0], q[1]]).collect() };
+    let close = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-6);
+    // The first repetition starts on one of squat's stored start poses, and every squat
+    // repetition ends where the block started (the end point is the next frame's pose: spans are
+    // half-open and a jump_jack block follows).
+    let squat = lib.get("squat").unwrap();
+    let first = pose_at(s.repetitions[0].start_frame);
+    assert!(squat.start_poses.iter().any(|q| close(q, &first)), "the first frame is no stored start pose");
+    for r in s.repetitions.iter().filter(|r| r.concept == "squat") {
+        assert!(close(&pose_at(r.end_frame), &first), "repetition ending at {} does not close onto the start", r.end_frame);
+    }
+    // Deterministic; and a different start than the Gaussian one.
+    assert_eq!(synthesize(lib, &p, &o).unwrap().sequence().unwrap().positions(), seq.positions());
+    let g = SynthOptions { start: StartPose::Gaussian, ..opts(4) };
+    assert_ne!(synthesize(lib, &p, &g).unwrap().sequence().unwrap().positions(), seq.positions());
+    // The default, auto, is real for a library that stores start poses.
+    assert_eq!(synthesize(lib, &p, &opts(4)).unwrap().sequence().unwrap().positions(), seq.positions());
+    // `StartPoses::All` stores every occurrence's start pose; the movement model is the same.
+    let all_opts = LearnOptions {
+        params: pmc_concepts::LearnParams { start_poses: pmc_concepts::StartPoses::All, ..LearnOptions::default().params },
+        ..LearnOptions::default()
+    };
+    let all = learn_with(sim_data(), None, &all_opts, "test").unwrap().0;
+    for (a, k) in all.concepts.iter().zip(&lib.concepts) {
+        assert_eq!(a.start_poses.len(), a.report.found);
+        assert_eq!((&a.primitives, &a.start_pose), (&k.primitives, &k.start_pose));
+    }
+    let none_opts = LearnOptions {
+        params: pmc_concepts::LearnParams { start_poses: pmc_concepts::StartPoses::None, ..LearnOptions::default().params },
+        ..LearnOptions::default()
+    };
+    let none = learn_with(sim_data(), None, &none_opts, "test").unwrap().0;
+    assert!(none.concepts.iter().all(|c| c.start_poses.is_empty()));
+    // The mirrored library mirrors the stored poses too.
+    let m = lib.mirrored();
+    let (a, b) = (&lib.concepts[0].start_poses[0], &m.concepts[0].start_poses[0]);
+    let twins = lib.layout.mirror_twins();
+    for (jj, &t) in twins.iter().enumerate() {
+        assert!((b[2 * jj] - (512.0 - a[2 * t])).abs() < 1e-12 && (b[2 * jj + 1] - a[2 * t + 1]).abs() < 1e-12);
+    }
+    m.validate().unwrap();
+}
+
+#[test]
+fn real_start_needs_stored_poses_and_a_bad_one_is_refused() {
+    use pmc_concepts::StartPose;
+    let mut old = sim_lib().clone();
+    for c in &mut old.concepts {
+        c.start_poses.clear();
+    }
+    // A library written before the poses were stored still loads, synthesises from the
+    // Gaussian start, and says what to do for a real one.
+    let back = ConceptLibrary::from_json(&old.to_json()).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&back.to_json()).unwrap();
+    assert!(v["concepts"][0].get("start_poses").is_none() && v["concepts"][0].get("start_pose").is_some());
+    let p = Program::parse("squat x2", &back.names()).unwrap();
+    // The default, auto, is the Gaussian start there (bit for bit); real is an error.
+    let g = synthesize(&back, &p, &SynthOptions { start: StartPose::Gaussian, ..opts(0) }).unwrap().sequence().unwrap();
+    assert_eq!(synthesize(&back, &p, &opts(0)).unwrap().sequence().unwrap().positions(), g.positions());
+    let e = synthesize(&back, &p, &SynthOptions { start: StartPose::Real, ..opts(0) }).unwrap_err().to_string();
+    assert!(e.contains("no real start poses") && e.contains("squat") && e.contains("--start gaussian"), "{e}");
+    let mut bad = sim_lib().clone();
+    bad.concepts[0].start_poses[0].pop();
+    let e = ConceptLibrary::from_json(&bad.to_json()).unwrap_err().to_string();
+    assert!(e.contains("real start pose 0"), "{e}");
+    assert_eq!("real".parse::<StartPose>(), Ok(StartPose::Real));
+    assert!("mean".parse::<StartPose>().unwrap_err().contains("auto, gaussian or real"));
+    assert_eq!("auto".parse::<StartPose>(), Ok(StartPose::Auto));
 }

@@ -4,7 +4,10 @@
 //!   scores);
 //! * [`WholeRepGaussian`]: no primitives: every training repetition resampled to a fixed number of
 //!   frames, one Gaussian per dimension (frame x joint x axis) over them, sampled as
-//!   N(mu, cov_f sigma^2) and resampled to a duration drawn from N(mu_d, cov_f sigma_d^2).
+//!   N(mu, cov_f sigma^2) and resampled to a duration drawn from N(mu_d, cov_f sigma_d^2). Its
+//!   `real`-start variant, the counterpart of PMC's [`pmc_concepts::StartPose::Real`], models every
+//!   frame relative to the repetition's first frame instead and adds the result to the first frame
+//!   of a random training repetition of the class.
 
 use crate::data::{renormalise_poses, resample, Repetition};
 use crate::metrics::Poses;
@@ -67,6 +70,24 @@ pub struct WholeRepGaussian {
     pub joints: usize,
     /// Per class: (mean, variance) of the flattened resampled repetition, and of its duration.
     pub per_class: Vec<Option<(Vec<f64>, Vec<f64>, f64, f64)>>,
+    /// Per class: (mean, variance) of the flattened resampled repetition minus its first frame
+    /// (tiled), and the first frames of the class's training repetitions.
+    pub relative: Vec<Option<(Vec<f64>, Vec<f64>, Vec<Vec<f64>>)>>,
+}
+
+/// Per-dimension mean and unbiased variance (n >= 2).
+fn mean_var(xs: &[&[f64]]) -> (Vec<f64>, Vec<f64>) {
+    let n = xs.len() as f64;
+    let d = xs[0].len();
+    let mut m = vec![0.0; d];
+    for x in xs {
+        m.iter_mut().zip(x.iter()).for_each(|(a, b)| *a += b / n);
+    }
+    let mut v = vec![0.0; d];
+    for x in xs {
+        v.iter_mut().zip(x.iter().zip(&m)).for_each(|(a, (b, mu))| *a += (b - mu).powi(2) / (n - 1.0));
+    }
+    (m, v)
 }
 
 impl WholeRepGaussian {
@@ -75,6 +96,7 @@ impl WholeRepGaussian {
             return Err(Error::Input("whole-repetition Gaussian: len must be >= 2".into()));
         }
         let mut per_class = Vec::with_capacity(classes);
+        let mut relative = Vec::with_capacity(classes);
         for c in 0..classes {
             let xs: Vec<(Vec<f64>, f64)> = train
                 .iter()
@@ -83,33 +105,39 @@ impl WholeRepGaussian {
                 .collect::<Result<_>>()?;
             if xs.len() < 2 {
                 per_class.push(None);
+                relative.push(None);
                 continue;
             }
             let n = xs.len() as f64;
-            let d = xs[0].0.len();
-            let mut m = vec![0.0; d];
-            for (x, _) in &xs {
-                m.iter_mut().zip(x).for_each(|(a, b)| *a += b / n);
-            }
-            let mut v = vec![0.0; d];
-            for (x, _) in &xs {
-                v.iter_mut().zip(x.iter().zip(&m)).for_each(|(a, (b, mu))| *a += (b - mu).powi(2) / (n - 1.0));
-            }
+            let (m, v) = mean_var(&xs.iter().map(|(x, _)| x.as_slice()).collect::<Vec<_>>());
             let dm = xs.iter().map(|(_, t)| t).sum::<f64>() / n;
             let dv = xs.iter().map(|(_, t)| (t - dm).powi(2)).sum::<f64>() / (n - 1.0);
             per_class.push(Some((m, v, dm, dv)));
+            let f = 2 * joints;
+            let firsts: Vec<Vec<f64>> = xs.iter().map(|(x, _)| x[..f].to_vec()).collect();
+            let rel: Vec<Vec<f64>> = xs.iter().map(|(x, _)| x.iter().enumerate().map(|(i, v)| v - x[i % f]).collect()).collect();
+            let (rm, rv) = mean_var(&rel.iter().map(|x| x.as_slice()).collect::<Vec<_>>());
+            relative.push(Some((rm, rv, firsts)));
         }
-        Ok(WholeRepGaussian { len, joints, per_class })
+        Ok(WholeRepGaussian { len, joints, per_class, relative })
     }
 
     /// The sampled duration (frames, >= 2) and the sample at that duration. `frames` overrides the
     /// sampled duration (controlled synthesis follows the real timing).
-    pub fn sample(&self, class: usize, cov_f: f64, frames: Option<usize>, rng: &mut impl Rng) -> Result<Poses> {
-        let Some(Some((m, v, dm, dv))) = self.per_class.get(class) else {
+    /// With `real_start`, the relative model added to the first frame of a random training
+    /// repetition of the class.
+    pub fn sample(&self, class: usize, cov_f: f64, real_start: bool, frames: Option<usize>, rng: &mut impl Rng) -> Result<Poses> {
+        let (Some(Some((m, v, dm, dv))), Some(Some((rm, rv, firsts)))) = (self.per_class.get(class), self.relative.get(class)) else {
             return Err(Error::Input(format!("whole-repetition Gaussian: no model for class {class}")));
         };
         let z = |rng: &mut dyn rand::RngCore| -> f64 { <StandardNormal as Distribution<f64>>::sample(&StandardNormal, rng) };
-        let x: Vec<f64> = m.iter().zip(v).map(|(mu, var)| mu + (cov_f * var).sqrt() * z(rng)).collect();
+        let x: Vec<f64> = if real_start {
+            let first = &firsts[rng.random_range(0..firsts.len())];
+            let f = first.len();
+            rm.iter().zip(rv).enumerate().map(|(i, (mu, var))| first[i % f] + mu + (cov_f * var).sqrt() * z(rng)).collect()
+        } else {
+            m.iter().zip(v).map(|(mu, var)| mu + (cov_f * var).sqrt() * z(rng)).collect()
+        };
         let dur_sampled = dm + (cov_f * dv).sqrt() * z(rng);
         let dur = frames.unwrap_or_else(|| dur_sampled.round().clamp(2.0, 10_000.0) as usize).max(1);
         resample(&unflat(&x, self.joints), dur)
@@ -134,11 +162,21 @@ mod tests {
         assert!(g.per_class[1].is_none());
         let mut rng = ChaCha8Rng::seed_from_u64(0);
         // cov_f = 0 gives the mean repetition at the mean duration (15 frames).
-        let s = g.sample(0, 0.0, None, &mut rng).unwrap();
+        let s = g.sample(0, 0.0, false, None, &mut rng).unwrap();
         assert_eq!(s.len(), 15);
         assert!((s[0][0][0] - 1.0).abs() < 1e-12 && (s[0][1][1] - 10.0).abs() < 1e-12);
-        assert_eq!(g.sample(0, 1.0, Some(7), &mut rng).unwrap().len(), 7);
-        assert!(g.sample(1, 1.0, None, &mut rng).is_err());
+        assert_eq!(g.sample(0, 1.0, false, Some(7), &mut rng).unwrap().len(), 7);
+        assert!(g.sample(1, 1.0, false, None, &mut rng).is_err());
+        assert!(g.sample(1, 1.0, true, None, &mut rng).is_err());
+        // Real start, cov_f = 0: a training repetition's first frame plus the mean motion
+        // relative to the first frame (both repetitions move joint 0 by t along x).
+        for _ in 0..8 {
+            let s = g.sample(0, 0.0, true, Some(5), &mut rng).unwrap();
+            let x0 = s[0][0][0];
+            assert!(x0.abs() < 1e-12 || (x0 - 2.0).abs() < 1e-12, "first frame {x0} is no training first frame");
+            // Frame 4 of 5 is the end: the mean relative end displacement, (9 + 19) / 2 = 14.
+            assert!((s[4][0][0] - x0 - 14.0).abs() < 1e-9 && (s[4][1][1] - 10.0).abs() < 1e-12);
+        }
     }
 
     #[test]

@@ -21,7 +21,7 @@ use crate::classifier::Classifier;
 use crate::data::{renormalise_poses, Repetition};
 use crate::metrics::{accuracy, ape_ave_dtw, diversity, fid, mean_ci95, multimodality, MeanCi, Poses};
 use crate::{Error, Result};
-use pmc_concepts::{synthesize, BlockSpec, ConceptLibrary, Program, SynthOptions};
+use pmc_concepts::{synthesize, BlockSpec, ConceptLibrary, Program, StartPose, SynthOptions};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -43,6 +43,13 @@ pub struct SuiteOptions {
     pub baseline_len: usize,
     /// Worker threads (rows and runs are independent; results do not depend on it).
     pub threads: usize,
+    /// Start pose of PMC's sampled blocks (and so of the nearest-copy queries).
+    #[serde(default)]
+    pub start: StartPose,
+    /// Also a PMC row at the default cov_f from the other start pose, and a real-start row of the
+    /// whole-repetition Gaussian.
+    #[serde(default)]
+    pub both_starts: bool,
 }
 
 impl Default for SuiteOptions {
@@ -58,6 +65,8 @@ impl Default for SuiteOptions {
             mm_samples: 20,
             baseline_len: 32,
             threads: 1,
+            start: StartPose::default(),
+            both_starts: true,
         }
     }
 }
@@ -66,19 +75,25 @@ impl Default for SuiteOptions {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Method {
     Real,
-    Pmc(f64),
-    /// The training repetition nearest to a PMC sample at this cov_f.
+    /// PMC at this cov_f from this start pose.
+    Pmc(f64, StartPose),
+    /// The training repetition nearest to a PMC sample at this cov_f (suite's start pose).
     Nearest(f64),
-    Gaussian(f64),
+    /// The whole-repetition Gaussian at this cov_f: absolute (`Gaussian`) or relative to a real
+    /// training first frame (`Real`).
+    Gaussian(f64, StartPose),
 }
 
 impl Method {
-    pub fn name(&self) -> String {
+    /// The row name. PMC's start pose is named only where it is not `default_start` (the
+    /// suite's); the baseline's only for its real-start variant (absolute is how it is defined).
+    pub fn name(&self, default_start: StartPose) -> String {
+        let tag = |s: &StartPose, plain: StartPose| if *s == plain { String::new() } else { format!(" start={s}") };
         match self {
             Method::Real => "real".into(),
-            Method::Pmc(c) => format!("pmc cov_f={c}"),
+            Method::Pmc(c, s) => format!("pmc cov_f={c}{}", tag(s, default_start)),
             Method::Nearest(_) => "nearest-copy".into(),
-            Method::Gaussian(c) => format!("whole-rep gaussian cov_f={c}"),
+            Method::Gaussian(c, s) => format!("whole-rep gaussian cov_f={c}{}", tag(s, StartPose::Gaussian)),
         }
     }
 }
@@ -243,17 +258,29 @@ impl<'a> Suite<'a> {
 
     /// The action-conditioned and controlled rows.
     pub fn methods(&self) -> (Vec<Method>, Vec<Method>) {
+        let o = &self.opts;
+        let other = match o.start {
+            StartPose::Gaussian => StartPose::Real,
+            StartPose::Real | StartPose::Auto => StartPose::Gaussian,
+        };
         let mut a = vec![Method::Real];
-        a.extend(self.opts.cov_fs.iter().map(|&c| Method::Pmc(c)));
-        a.push(Method::Nearest(self.opts.default_cov_f));
-        a.extend(self.opts.gaussian_cov_fs.iter().map(|&c| Method::Gaussian(c)));
+        a.extend(o.cov_fs.iter().map(|&c| Method::Pmc(c, o.start)));
+        if o.both_starts {
+            a.push(Method::Pmc(o.default_cov_f, other));
+        }
+        a.push(Method::Nearest(o.default_cov_f));
+        // The baseline's own default is absolute (as fitted); its real-start counterpart follows.
+        a.extend(o.gaussian_cov_fs.iter().map(|&c| Method::Gaussian(c, StartPose::Gaussian)));
+        if o.both_starts {
+            a.push(Method::Gaussian(o.default_cov_f, StartPose::Real));
+        }
         let c = a[1..].to_vec();
         (a, c)
     }
 
-    fn pmc_sample(&self, class: usize, cov_f: f64, seed: u64) -> Result<Poses> {
+    fn pmc_sample(&self, class: usize, cov_f: f64, start: StartPose, seed: u64) -> Result<Poses> {
         let program = Program { blocks: vec![BlockSpec { concept: self.classes[class].clone(), count: 1 }] };
-        let opts = SynthOptions { cov_f, seed, fps: self.lib.fps, ..SynthOptions::default() };
+        let opts = SynthOptions { cov_f, seed, fps: self.lib.fps, start, ..SynthOptions::default() };
         let s = synthesize(self.lib, &program, &opts).map_err(|e| Error::Synthesis(e.to_string()))?;
         let seq = s.sequence().map_err(|e| Error::Synthesis(e.to_string()))?;
         let (a, b) = s.repetitions.first().map(|r| (r.start_frame, r.end_frame)).unwrap_or((0, seq.num_frames()));
@@ -268,15 +295,15 @@ impl<'a> Suite<'a> {
     pub fn generate(&self, m: &Method, class: usize, seed: u64) -> Result<Poses> {
         match m {
             Method::Real => Err(Error::Input("generate: the real row draws, it does not generate".into())),
-            Method::Pmc(c) => self.pmc_sample(class, *c, seed),
+            Method::Pmc(c, st) => self.pmc_sample(class, *c, *st, seed),
             Method::Nearest(c) => {
-                let q = self.pmc_sample(class, *c, seed)?;
+                let q = self.pmc_sample(class, *c, self.opts.start, seed)?;
                 let p = self.nearest.nearest(class, &q)?.ok_or_else(|| Error::Input(format!("no training repetition of '{}'", self.classes[class])))?;
                 Ok(renormalise_poses(p))
             }
-            Method::Gaussian(c) => {
+            Method::Gaussian(c, st) => {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                Ok(renormalise_poses(&self.gaussian.sample(class, *c, None, &mut rng)?))
+                Ok(renormalise_poses(&self.gaussian.sample(class, *c, *st == StartPose::Real, None, &mut rng)?))
             }
         }
     }
@@ -345,8 +372,15 @@ impl<'a> Suite<'a> {
 
     /// The generated sequence of a controlled case by `m` (not `Real`).
     pub fn controlled_sequence(&self, m: &Method, case: &ControlledCase, seed: u64) -> Result<Poses> {
-        let synth = |cov_f: f64| -> Result<(Poses, Vec<(usize, usize, String)>)> {
-            let opts = SynthOptions { cov_f, seed, fps: self.lib.fps, timing: Some(case.timing.clone()), ..SynthOptions::default() };
+        let synth = |cov_f: f64, start: StartPose| -> Result<(Poses, Vec<(usize, usize, String)>)> {
+            let opts = SynthOptions {
+                cov_f,
+                seed,
+                fps: self.lib.fps,
+                timing: Some(case.timing.clone()),
+                start,
+                ..SynthOptions::default()
+            };
             let s = synthesize(self.lib, &case.program, &opts).map_err(|e| Error::Synthesis(e.to_string()))?;
             let seq = s.sequence().map_err(|e| Error::Synthesis(e.to_string()))?;
             let poses: Poses = (0..seq.num_frames()).map(|t| seq.frame(t).to_vec()).collect();
@@ -354,9 +388,9 @@ impl<'a> Suite<'a> {
         };
         match m {
             Method::Real => Ok(case.real.clone()),
-            Method::Pmc(c) => Ok(renormalise_poses(&synth(*c)?.0)),
+            Method::Pmc(c, st) => Ok(renormalise_poses(&synth(*c, *st)?.0)),
             Method::Nearest(c) => {
-                let (mut poses, reps) = synth(*c)?;
+                let (mut poses, reps) = synth(*c, self.opts.start)?;
                 poses = renormalise_poses(&poses);
                 for (a, b, concept) in reps {
                     let b = b.min(poses.len());
@@ -372,11 +406,11 @@ impl<'a> Suite<'a> {
                 }
                 Ok(poses)
             }
-            Method::Gaussian(c) => {
+            Method::Gaussian(c, st) => {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
                 let mut out = Vec::new();
                 for (&k, &t) in case.classes.iter().zip(&case.timing) {
-                    out.extend(self.gaussian.sample(k, *c, Some(t), &mut rng)?);
+                    out.extend(self.gaussian.sample(k, *c, *st == StartPose::Real, Some(t), &mut rng)?);
                 }
                 Ok(renormalise_poses(&out))
             }
@@ -438,7 +472,7 @@ impl<'a> Suite<'a> {
             .enumerate()
             .map(|(mi, m)| {
                 let v = &per[&(true, mi)];
-                ActionRow { name: m.name(), fid: col(v, 0), acc: col(v, 1), div: col(v, 2), mm: col(v, 3) }
+                ActionRow { name: m.name(self.opts.start), fid: col(v, 0), acc: col(v, 1), div: col(v, 2), mm: col(v, 3) }
             })
             .collect();
         let controlled = if self.cases.is_empty() {
@@ -448,7 +482,7 @@ impl<'a> Suite<'a> {
                 .enumerate()
                 .map(|(mi, m)| {
                     let v = &per[&(false, mi)];
-                    ControlledRow { name: m.name(), ape: col(v, 0), ave: col(v, 1) }
+                    ControlledRow { name: m.name(self.opts.start), ape: col(v, 0), ave: col(v, 1) }
                 })
                 .collect()
         };

@@ -5,7 +5,7 @@ use super::common;
 use pmc_io::Format;
 use anyhow::{Context as _, Result};
 use pmc_concepts::describe::{learn_with, LearnOptions, OccurrenceSource};
-use pmc_concepts::{Align, ConceptLibrary, Fallback, LearnParams};
+use pmc_concepts::{Align, ConceptLibrary, Fallback, LearnParams, StartPoses};
 use pmc_describe::model::Model;
 use std::path::PathBuf;
 
@@ -27,7 +27,7 @@ pub enum Sub {
 }
 
 #[derive(clap::Args)]
-#[command(after_help = "Examples:\n  pmc concepts learn ../shared/data/repcount_dev -o models/default/concepts.json\n  pmc concepts learn ../shared/data/repcount_dev --from aligned -o lib.json")]
+#[command(after_help = "Examples:\n  pmc concepts learn ../shared/data/repcount_dev -o models/default/concepts.json --start-poses none\n  pmc concepts learn ../shared/data/repcount_dev -o lib.json   # stores real start poses: local use only\n  pmc concepts learn ../shared/data/repcount_dev --from aligned -o lib.json")]
 pub struct LearnArgs {
     pub dataset: PathBuf,
     #[arg(long, default_value = "auto", value_parser = common::parse_format)]
@@ -61,6 +61,12 @@ pub struct LearnArgs {
     /// extracted).
     #[arg(long, default_value = "none", value_parser = ["none", "dtw"])]
     pub align: String,
+    /// Whose start poses each concept stores for real-start synthesis (`pmc synthesize --start`):
+    /// `kept` (the occurrences the movement model is fitted on), `all` (every occurrence found,
+    /// before filtering) or `none` (fitted parameters only; the bundled library, which must not
+    /// hold frames of RepCount).
+    #[arg(long, default_value = "kept", value_parser = ["kept", "all", "none"])]
+    pub start_poses: String,
     /// Frame rate the dataset's durations are taken to be in (RepCount records none).
     #[arg(long, default_value_t = 30.0)]
     pub fps: f64,
@@ -109,7 +115,12 @@ fn learn(a: LearnArgs) -> Result<()> {
     let source = if a.from == "aligned" { OccurrenceSource::Aligned } else { OccurrenceSource::Annotated };
     let fallback = if a.fallback == "medoid" { Fallback::Medoid } else { Fallback::Nearest };
     let align = if a.align == "dtw" { Align::Dtw } else { Align::None };
-    let params = LearnParams { similarity_threshold: a.similarity, min_kept: a.min_kept, fallback, align };
+    let start_poses = match a.start_poses.as_str() {
+        "all" => StartPoses::All,
+        "none" => StartPoses::None,
+        _ => StartPoses::Kept,
+    };
+    let params = LearnParams { similarity_threshold: a.similarity, min_kept: a.min_kept, fallback, align, start_poses };
     let opts = LearnOptions { source, params, fps: a.fps, extract: model.config.extract_params()?, one_facing: !a.keep_facing };
     let name = a.dataset.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
     let how = match source {
@@ -118,7 +129,7 @@ fn learn(a: LearnArgs) -> Result<()> {
     };
     let provenance = format!(
         "learnt from {name} ({} sequences; occurrences from {how}, each span cut into primitives on its own with the \
-         description model's extraction parameters; {}; references: annotated repetitions; F = {}, min_kept = {}, fallback {}, phase alignment {}, fps {}). \
+         description model's extraction parameters; {}; references: annotated repetitions; F = {}, min_kept = {}, fallback {}, phase alignment {}, start poses stored: {}, fps {}). \
          RepCount-A (TransRAC, Hu et al. CVPR 2022) with pose and annotations from PoseRAC (Yao et al. 2023); research use.",
         ds.len(),
         if a.keep_facing { "facing kept" } else { "left-facing sequences mirrored" },
@@ -126,6 +137,7 @@ fn learn(a: LearnArgs) -> Result<()> {
         a.min_kept,
         a.fallback,
         a.align,
+        a.start_poses,
         a.fps
     );
     let (lib, log) = learn_with(&ds, Some(&model), &opts, &provenance)?;

@@ -39,6 +39,12 @@ pub struct Args {
     pub seed: u64,
     #[arg(long = "cov-f", default_value_t = 0.01)]
     pub cov_f: f64,
+    /// Start pose of each inserted block of sampled repetitions: `gaussian` (drawn around the
+    /// library's mean start pose; the default here: inserted next to the input's own person, the
+    /// mean body joins it best) or `real` (the learnt occurrence's start pose nearest to the pose
+    /// the edit is at).
+    #[arg(long, default_value_t = pmc_concepts::StartPose::Gaussian)]
+    pub start: pmc_concepts::StartPose,
     #[arg(long, default_value_t = 8)]
     pub beam: usize,
     /// Describe the input with the network's counts only (as `pmc describe --no-refine`).
@@ -109,7 +115,7 @@ pub fn run(a: Args) -> Result<()> {
         (None, None) => return Err(anyhow!("give --program NEW or --ops \"...\"")),
     }
     let fps = seq.fps.unwrap_or(lib.fps);
-    let opts = SynthOptions { cov_f: a.cov_f, seed: a.seed, fps, ..SynthOptions::default() };
+    let opts = SynthOptions { cov_f: a.cov_f, seed: a.seed, fps, start: a.start, ..SynthOptions::default() };
     // The library faces right (left-facing training sequences were mirrored); new repetitions
     // take the input's facing.
     let lib = if faces_left(&prep) { lib.mirrored() } else { lib };

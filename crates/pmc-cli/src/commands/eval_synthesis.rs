@@ -70,6 +70,12 @@ pub struct SynthesisArgs {
     /// Skip controlled synthesis (action-conditioned rows only).
     #[arg(long)]
     pub no_controlled: bool,
+    /// Start pose of PMC's sampled blocks (the cov_f rows and the nearest-copy queries): `real`
+    /// (a learnt occurrence's own start pose; needs a library that stores them) or `gaussian`
+    /// (N(mu, cov_f sigma^2) around the mean body). One more PMC row at cov_f 0.01 uses the other,
+    /// and the whole-repetition Gaussian gets a real-start row too.
+    #[arg(long, default_value_t = pmc_concepts::synth::DEFAULT_START)]
+    pub start: pmc_concepts::StartPose,
 }
 
 #[derive(clap::Args)]
@@ -218,7 +224,7 @@ pub fn run_synthesis(a: SynthesisArgs) -> Result<()> {
     }
 
     let threads = a.threads.unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
-    let opts = SuiteOptions { runs: a.runs, seed: a.seed, threads, ..SuiteOptions::default() };
+    let opts = SuiteOptions { runs: a.runs, seed: a.seed, threads, start: a.start, ..SuiteOptions::default() };
     let t0 = Instant::now();
     let suite = Suite::new(&clf, &lib, &tr, &te, &cases, opts)?;
     let rep = suite.run()?;

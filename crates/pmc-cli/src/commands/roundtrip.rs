@@ -32,6 +32,10 @@ pub struct Args {
     pub max_count: usize,
     #[arg(long = "cov-f", default_value_t = 0.01)]
     pub cov_f: f64,
+    /// Start pose of each sampled block: `real` (a learnt occurrence's own start pose, a real body
+    /// and camera view) or `gaussian` (drawn around the library's mean start pose).
+    #[arg(long, default_value_t = pmc_concepts::synth::DEFAULT_START)]
+    pub start: pmc_concepts::StartPose,
     /// Rest frames held before and after (as `pmc synthesize --hold`).
     #[arg(long, default_value_t = pmc_concepts::synth::HOLD_FRAMES)]
     pub hold: usize,
@@ -68,6 +72,7 @@ pub fn run(a: Args) -> Result<()> {
         max_count: a.max_count,
         cov_f: a.cov_f,
         hold: a.hold,
+        start: a.start,
         ..RoundTripOptions::default()
     };
     let mut describe = |i: usize, seq: &pmc_motion::Sequence| -> pmc_concepts::Result<pmc_describe::pipeline::Description> {

@@ -21,6 +21,10 @@ pub struct Args {
     /// Variance scale of the samples: N(mu, cov_f * sigma^2).
     #[arg(long = "cov-f", default_value_t = 0.01)]
     pub cov_f: f64,
+    /// Start pose of each sampled block: `real` (a learnt occurrence's own start pose, a real body
+    /// and camera view) or `gaussian` (drawn around the library's mean start pose).
+    #[arg(long, default_value_t = pmc_concepts::synth::DEFAULT_START)]
+    pub start: pmc_concepts::StartPose,
     #[arg(long, default_value_t = 30.0)]
     pub fps: f64,
     /// Frames the first pose is held before the first repetition and the last after the last.
@@ -81,7 +85,7 @@ pub fn run(a: Args) -> Result<()> {
     let lib = load_library(&a.concepts)?;
     let program = read_program(&a.program, &lib.names())?;
     let timing = a.timing_from.as_deref().map(read_timing).transpose()?;
-    let opts = SynthOptions { cov_f: a.cov_f, seed: a.seed, fps: a.fps, timing, hold: a.hold, ..SynthOptions::default() };
+    let opts = SynthOptions { cov_f: a.cov_f, seed: a.seed, fps: a.fps, timing, hold: a.hold, start: a.start, ..SynthOptions::default() };
     let s = synthesize(&lib, &program, &opts)?;
     let mut seq = s.sequence()?;
     seq.source.name = program.to_string();

@@ -98,6 +98,11 @@ pub struct RecipeOpts {
     /// early-stopping videos (whole), so the epoch is chosen for synthesised input too.
     #[arg(long, default_value_t = 10)]
     pub synthetic_val: usize,
+    /// Start pose of the synthesised videos' blocks: `real` (one of the training occurrences'
+    /// own start poses: real bodies and camera views; `auto` is the same here, the library learnt
+    /// inside the command stores them) or `gaussian` (near the library's mean body).
+    #[arg(long, default_value_t = pmc_concepts::StartPose::Auto)]
+    pub synthetic_start: pmc_concepts::StartPose,
     /// Print one line per epoch to stderr.
     #[arg(long)]
     pub verbose: bool,
@@ -129,7 +134,7 @@ impl RecipeOpts {
             (None, None) => DEFAULT_SYNTHETIC,
         };
         let val = if videos > 0 { self.synthetic_val } else { 0 };
-        Ok((pmc_concepts::augment::SyntheticOptions { videos: videos + val, seed, ..Default::default() }, val))
+        Ok((pmc_concepts::augment::SyntheticOptions { videos: videos + val, seed, start: self.synthetic_start, ..Default::default() }, val))
     }
 }
 

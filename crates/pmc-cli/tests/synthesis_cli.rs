@@ -1,0 +1,122 @@
+//! End-to-end checks of the start pose of synthesis (`--start real | gaussian`) and of `pmc eval
+//! synthesis`'s rows.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn pmc_in(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pmc")).args(args).current_dir(dir).output().expect("run pmc")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pmc-synthesis-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn stdout(o: &Output) -> String {
+    assert!(o.status.success(), "exit {:?}: {}", o.status.code(), String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).to_string()
+}
+
+/// First frame of a float32 T x J x 2 .npy written by `pmc synthesize`.
+fn first_frame(path: &Path, joints: usize) -> Vec<f32> {
+    let b = std::fs::read(path).unwrap();
+    let header = 10 + u16::from_le_bytes([b[8], b[9]]) as usize;
+    b[header..header + 8 * joints].chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
+}
+
+#[test]
+fn bundled_library_stores_no_frames_and_says_so_for_a_real_start() {
+    let d = scratch("bundled");
+    let lib: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(repo().join("models/default/concepts.json")).unwrap()).unwrap();
+    assert_eq!(lib["params"]["start_poses"], "none");
+    assert!(lib["concepts"].as_array().unwrap().iter().all(|c| c.get("start_poses").is_none()), "the bundled library must hold no RepCount frame");
+    // The default (auto) synthesises from the mean start pose there; real is a one-line error.
+    let out = stdout(&pmc_in(&d, &["synthesize", "squat x2", "-o", "a.npy"]));
+    assert!(out.contains("2 repetitions"), "{out}");
+    let bad = pmc_in(&d, &["synthesize", "squat x2", "--start", "real", "-o", "b.npy"]);
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert!(err.contains("no real start poses") && err.contains("--start gaussian"), "{err}");
+    assert!(!d.join("b.npy").exists());
+    let bad = pmc_in(&d, &["synthesize", "squat x2", "--start", "mean", "-o", "x.npy"]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("auto, gaussian or real"));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_learnt_library_starts_on_its_stored_start_poses() {
+    let ds = repo().join("../shared/data/repcount_dev");
+    if !ds.exists() {
+        eprintln!("skipped: {} not found (../shared/data is absent)", ds.display());
+        return;
+    }
+    let d = scratch("start");
+    let lib_path = d.join("lib.json");
+    stdout(&pmc_in(&repo(), &["concepts", "learn", "../shared/data/repcount_dev", "-o", lib_path.to_str().unwrap()]));
+    let lib: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&lib_path).unwrap()).unwrap();
+    let squat = lib["concepts"].as_array().unwrap().iter().find(|c| c["name"] == "squat").expect("squat");
+    let poses: Vec<Vec<f64>> = squat["start_poses"]
+        .as_array()
+        .expect("a library learnt with the defaults stores real start poses")
+        .iter()
+        .map(|p| p.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect())
+        .collect();
+    assert_eq!(poses.len() as u64, squat["report"]["after_similarity"].as_u64().unwrap());
+    let joints = poses[0].len() / 2;
+    // auto (the default) and real start on a stored pose; gaussian does not.
+    for (seed, start) in [("1", "real"), ("2", "real"), ("1", "gaussian"), ("3", "auto"), ("4", "")] {
+        let f = format!("{start}{seed}.npy");
+        let mut args = vec!["synthesize", "squat x2", "--concepts", "lib.json", "--seed", seed, "-o", &f];
+        if !start.is_empty() {
+            args.extend(["--start", start]);
+        }
+        let out = stdout(&pmc_in(&d, &args));
+        assert!(out.contains("2 repetitions"), "{out}");
+        let x = first_frame(&d.join(&f), joints);
+        let on_stored = poses.iter().any(|p| p.iter().zip(&x).all(|(a, b)| (a - *b as f64).abs() < 1e-3));
+        assert_eq!(on_stored, start != "gaussian", "{start} seed {seed}: first frame on a stored pose = {on_stored}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn eval_synthesis_reports_both_start_poses() {
+    let ds = repo().join("../shared/data/repcount_dev");
+    if !ds.exists() {
+        eprintln!("skipped: {} not found (../shared/data is absent)", ds.display());
+        return;
+    }
+    let out = stdout(&pmc_in(&repo(), &["eval", "synthesis", "../shared/data/repcount_dev", "--runs", "1", "--no-controlled", "--json"]));
+    let v: serde_json::Value = serde_json::from_str(&out).expect("one JSON object");
+    let rows = v["action_conditioned"].as_array().unwrap();
+    let names: Vec<&str> = rows.iter().map(|r| r["name"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        [
+            "real",
+            "pmc cov_f=0.001",
+            "pmc cov_f=0.01",
+            "pmc cov_f=0.1",
+            "pmc cov_f=1",
+            "pmc cov_f=0.01 start=gaussian",
+            "nearest-copy",
+            "whole-rep gaussian cov_f=0.01",
+            "whole-rep gaussian cov_f=1",
+            "whole-rep gaussian cov_f=0.01 start=real"
+        ]
+    );
+    let mm = |name: &str| rows.iter().find(|r| r["name"] == name).unwrap()["mm"]["mean"].as_f64().unwrap();
+    // Real bodies add within-class variety that the mean start pose does not have.
+    assert!(mm("pmc cov_f=0.01") > 3.0 * mm("pmc cov_f=0.01 start=gaussian"), "{out}");
+    assert!(mm("whole-rep gaussian cov_f=0.01 start=real") > 3.0 * mm("whole-rep gaussian cov_f=0.01"), "{out}");
+    assert!(v["controlled"].as_array().unwrap().is_empty());
+}
