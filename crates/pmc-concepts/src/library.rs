@@ -640,9 +640,9 @@ impl ConceptLibrary {
             c.start_pose = flip(&c.start_pose, 2, true);
             for p in &mut c.start_poses {
                 let src = p.clone();
-                for jj in 0..j {
-                    p[2 * jj] = 512.0 - src[2 * twin[jj]];
-                    p[2 * jj + 1] = src[2 * twin[jj] + 1];
+                for (jj, &t) in twin.iter().enumerate() {
+                    p[2 * jj] = 512.0 - src[2 * t];
+                    p[2 * jj + 1] = src[2 * t + 1];
                 }
             }
             c.primitives = c.primitives.iter().map(|g| flip(g, 6, false)).collect();

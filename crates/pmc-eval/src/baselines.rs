@@ -70,9 +70,17 @@ pub struct WholeRepGaussian {
     pub joints: usize,
     /// Per class: (mean, variance) of the flattened resampled repetition, and of its duration.
     pub per_class: Vec<Option<(Vec<f64>, Vec<f64>, f64, f64)>>,
-    /// Per class: (mean, variance) of the flattened resampled repetition minus its first frame
-    /// (tiled), and the first frames of the class's training repetitions.
-    pub relative: Vec<Option<(Vec<f64>, Vec<f64>, Vec<Vec<f64>>)>>,
+    /// Per class: the model relative to the first frame.
+    pub relative: Vec<Option<RelativeModel>>,
+}
+
+/// A class's whole-repetition Gaussian relative to the repetition's first frame.
+pub struct RelativeModel {
+    /// Mean and variance of the flattened resampled repetition minus its first frame (tiled).
+    pub mean: Vec<f64>,
+    pub var: Vec<f64>,
+    /// The first frames of the class's training repetitions (flattened).
+    pub firsts: Vec<Vec<f64>>,
 }
 
 /// Per-dimension mean and unbiased variance (n >= 2).
@@ -117,7 +125,7 @@ impl WholeRepGaussian {
             let firsts: Vec<Vec<f64>> = xs.iter().map(|(x, _)| x[..f].to_vec()).collect();
             let rel: Vec<Vec<f64>> = xs.iter().map(|(x, _)| x.iter().enumerate().map(|(i, v)| v - x[i % f]).collect()).collect();
             let (rm, rv) = mean_var(&rel.iter().map(|x| x.as_slice()).collect::<Vec<_>>());
-            relative.push(Some((rm, rv, firsts)));
+            relative.push(Some(RelativeModel { mean: rm, var: rv, firsts }));
         }
         Ok(WholeRepGaussian { len, joints, per_class, relative })
     }
@@ -127,7 +135,7 @@ impl WholeRepGaussian {
     /// With `real_start`, the relative model added to the first frame of a random training
     /// repetition of the class.
     pub fn sample(&self, class: usize, cov_f: f64, real_start: bool, frames: Option<usize>, rng: &mut impl Rng) -> Result<Poses> {
-        let (Some(Some((m, v, dm, dv))), Some(Some((rm, rv, firsts)))) = (self.per_class.get(class), self.relative.get(class)) else {
+        let (Some(Some((m, v, dm, dv))), Some(Some(RelativeModel { mean: rm, var: rv, firsts }))) = (self.per_class.get(class), self.relative.get(class)) else {
             return Err(Error::Input(format!("whole-repetition Gaussian: no model for class {class}")));
         };
         let z = |rng: &mut dyn rand::RngCore| -> f64 { <StandardNormal as Distribution<f64>>::sample(&StandardNormal, rng) };
