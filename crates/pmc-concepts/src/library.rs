@@ -109,6 +109,9 @@ pub struct ConceptReport {
     /// below 1: the occurrences were out of phase and the mean flattens them.
     #[serde(default)]
     pub amplitude_ratio: Option<f64>,
+    /// Sizes of the further groups ([`LearnParams::groups`]), after the first (`after_similarity`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub group_sizes: Vec<usize>,
 }
 
 /// The model of one concept.
@@ -127,9 +130,42 @@ pub struct ConceptModel {
     /// One Gaussian per primitive index (6J + 1 numbers: per joint P1-P0, P2-P0, P3-P0; duration).
     pub primitives: Vec<Gaussian>,
     pub report: ConceptReport,
+    /// Further groups of occurrences ([`LearnParams::groups`]), each with its own start poses and
+    /// per-index Gaussians; synthesis picks a group per block, in proportion to its size (the
+    /// fields above are the first group). Empty for a one-group library.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub modes: Vec<ConceptMode>,
+}
+
+/// A further group of one concept's occurrences (same l*_c): one more camera view or style.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ConceptMode {
+    /// Occurrences the group was fitted on.
+    pub occurrences: usize,
+    pub start_pose: Gaussian,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub start_poses: Vec<Vec<f64>>,
+    pub primitives: Vec<Gaussian>,
 }
 
 impl ConceptModel {
+    /// Group `i` (0: the first, the model's own fields) as a one-group model; `None` past the end.
+    pub fn mode(&self, i: usize) -> Option<std::borrow::Cow<'_, ConceptModel>> {
+        if i == 0 {
+            return Some(std::borrow::Cow::Borrowed(self));
+        }
+        let m = self.modes.get(i - 1)?;
+        Some(std::borrow::Cow::Owned(ConceptModel {
+            name: self.name.clone(),
+            length: self.length,
+            start_pose: m.start_pose.clone(),
+            start_poses: m.start_poses.clone(),
+            primitives: m.primitives.clone(),
+            report: self.report.clone(),
+            modes: Vec::new(),
+        }))
+    }
+
     /// Mean start pose as J points.
     pub fn mean_start(&self) -> Vec<[f64; 2]> {
         self.start_pose.mean.chunks_exact(2).map(|c| [c[0], c[1]]).collect()
@@ -163,6 +199,16 @@ pub struct LearnParams {
     /// ([`crate::StartPose::Real`]). Files written before this option read as `kept`.
     #[serde(default)]
     pub start_poses: StartPoses,
+    /// Groups of occurrences per concept fitted by the medoid fallback: the medoid group, then
+    /// the medoid group of what is left, and so on (each at most `min_kept` and at most the closer
+    /// half of what is left, at least 3). 1 = the supplementary's one model per concept. Files
+    /// written before this option read as 1.
+    #[serde(default = "one_group")]
+    pub groups: usize,
+}
+
+fn one_group() -> usize {
+    1
 }
 
 /// The occurrences whose start poses a concept stores.
@@ -211,7 +257,7 @@ pub enum Fallback {
 
 impl Default for LearnParams {
     fn default() -> LearnParams {
-        LearnParams { similarity_threshold: 8.0, min_kept: 20, fallback: Fallback::Medoid, align: Align::None, start_poses: StartPoses::Kept }
+        LearnParams { similarity_threshold: 8.0, min_kept: 20, fallback: Fallback::Medoid, align: Align::None, start_poses: StartPoses::Kept, groups: 1 }
     }
 }
 
@@ -545,6 +591,7 @@ impl ConceptLibrary {
             let pass = |m: f64| !m.is_finite() || m <= params.similarity_threshold;
             let n_pass = scored.iter().filter(|x| pass(x.0)).count();
             rep.within_threshold = n_pass;
+            let mut extra_groups: Vec<Vec<&Occurrence>> = Vec::new();
             let kept: Vec<&Occurrence> = if n_pass >= params.min_kept || scored.len() <= n_pass {
                 scored.into_iter().filter(|x| pass(x.0)).map(|x| x.1).collect()
             } else if params.fallback == Fallback::Medoid {
@@ -552,13 +599,27 @@ impl ConceptLibrary {
                 // coherent group (one camera view, one style), so per-index means stay in phase.
                 let occ: Vec<&Occurrence> = scored.iter().map(|x| x.1).collect();
                 let n = occ.len();
-                let (medoid, dm) = medoid(&occ);
+                let (med, dm) = medoid(&occ);
                 let mut order: Vec<usize> = (0..n).collect();
-                order.sort_by(|&a, &b| dm[medoid * n + a].total_cmp(&dm[medoid * n + b]));
+                order.sort_by(|&a, &b| dm[med * n + a].total_cmp(&dm[med * n + b]));
                 // At most the closer half of them: with few occurrences, keeping them all would
                 // not filter at all.
                 let k = params.min_kept.min(n.div_ceil(2)).max(1);
-                rep.relaxed_threshold = Some(dm[medoid * n + order[k - 1]]);
+                rep.relaxed_threshold = Some(dm[med * n + order[k - 1]]);
+                // Further groups: the medoid group of what is left, as many times as asked.
+                let mut rest: Vec<&Occurrence> = order[k..].iter().map(|&i| occ[i]).collect();
+                while extra_groups.len() + 1 < params.groups {
+                    let k2 = params.min_kept.min(rest.len().div_ceil(2));
+                    if k2 < 3 {
+                        break;
+                    }
+                    let n2 = rest.len();
+                    let (m2, d2) = medoid(&rest);
+                    let mut o2: Vec<usize> = (0..n2).collect();
+                    o2.sort_by(|&a, &b| d2[m2 * n2 + a].total_cmp(&d2[m2 * n2 + b]));
+                    extra_groups.push(o2[..k2].iter().map(|&i| rest[i]).collect());
+                    rest = o2[k2..].iter().map(|&i| rest[i]).collect();
+                }
                 order.into_iter().take(k).map(|i| occ[i]).collect()
             } else {
                 scored.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -571,29 +632,46 @@ impl ConceptLibrary {
                 excluded.push(rep);
                 continue;
             }
-            let aligned: Vec<Vec<Primitive>> = match params.align {
-                Align::None => kept.iter().map(|o| o.primitives.clone()).collect(),
-                Align::Dtw => align_to_medoid(&kept),
+            // One group's (aligned) occurrences, start poses, start-pose Gaussian and per-index
+            // Gaussians.
+            let fit = |grp: &[&Occurrence]| -> Result<(Vec<Occurrence>, Vec<Vec<f64>>, Gaussian, Vec<Gaussian>)> {
+                let aligned: Vec<Vec<Primitive>> = match params.align {
+                    Align::None => grp.iter().map(|o| o.primitives.clone()).collect(),
+                    Align::Dtw => align_to_medoid(grp),
+                };
+                let occ: Vec<Occurrence> =
+                    grp.iter().zip(aligned).map(|(o, primitives)| Occurrence { primitives, ..(*o).clone() }).collect();
+                let starts: Vec<Vec<f64>> =
+                    occ.iter().map(|o| o.primitives[0].curves.iter().flat_map(|c| c.points[0]).collect()).collect();
+                let start_pose = Gaussian::fit(&starts).ok_or_else(|| Error::Learn(format!("{name}: no start poses")))?;
+                let mut prims = Vec::with_capacity(l_star);
+                for l in 0..l_star {
+                    let samples: Vec<Vec<f64>> = occ.iter().map(|o| relative_params(&o.primitives[l])).collect();
+                    prims.push(Gaussian::fit(&samples).ok_or_else(|| Error::Learn(format!("{name}: primitive {l}")))?);
+                }
+                Ok((occ, starts, start_pose, prims))
             };
-            let kept: Vec<Occurrence> = kept
-                .iter()
-                .zip(aligned)
-                .map(|(o, primitives)| Occurrence { primitives, ..(*o).clone() })
-                .collect();
-            let starts: Vec<Vec<f64>> =
-                kept.iter().map(|o| o.primitives[0].curves.iter().flat_map(|c| c.points[0]).collect()).collect();
-            let start_pose = Gaussian::fit(&starts).ok_or_else(|| Error::Learn(format!("{name}: no start poses")))?;
-            let mut prims = Vec::with_capacity(l_star);
-            for l in 0..l_star {
-                let samples: Vec<Vec<f64>> = kept.iter().map(|o| relative_params(&o.primitives[l])).collect();
-                prims.push(Gaussian::fit(&samples).ok_or_else(|| Error::Learn(format!("{name}: primitive {l}")))?);
+            let (kept, starts, start_pose, prims) = fit(&kept)?;
+            let mut modes = Vec::with_capacity(extra_groups.len());
+            for grp in &extra_groups {
+                let (occ, starts, start_pose, primitives) = fit(grp)?;
+                let start_poses = if params.start_poses == StartPoses::None { Vec::new() } else { starts };
+                modes.push(ConceptMode { occurrences: occ.len(), start_pose, start_poses, primitives });
             }
-            let mut model =
-                ConceptModel { name: name.clone(), length: l_star, start_pose, start_poses: match params.start_poses {
+            rep.group_sizes = modes.iter().map(|m| m.occurrences).collect();
+            let mut model = ConceptModel {
+                name: name.clone(),
+                length: l_star,
+                start_pose,
+                start_poses: match params.start_poses {
                     StartPoses::Kept => starts,
                     StartPoses::All => all_starts,
                     StartPoses::None => Vec::new(),
-                }, primitives: prims, report: rep };
+                },
+                primitives: prims,
+                report: rep,
+                modes,
+            };
             let occ_ext = kept.iter().map(|o| extent(&o.primitives)).sum::<f64>() / kept.len() as f64;
             model.report.amplitude_ratio = (occ_ext > 1e-9).then(|| extent(&mean_repetition(&model)) / occ_ext);
             concepts.push(model);
@@ -637,15 +715,23 @@ impl ConceptLibrary {
                 }
                 m
             };
-            c.start_pose = flip(&c.start_pose, 2, true);
-            for p in &mut c.start_poses {
-                let src = p.clone();
-                for (jj, &t) in twin.iter().enumerate() {
-                    p[2 * jj] = 512.0 - src[2 * t];
-                    p[2 * jj + 1] = src[2 * t + 1];
+            let flip_poses = |poses: &mut Vec<Vec<f64>>| {
+                for p in poses {
+                    let src = p.clone();
+                    for (jj, &t) in twin.iter().enumerate() {
+                        p[2 * jj] = 512.0 - src[2 * t];
+                        p[2 * jj + 1] = src[2 * t + 1];
+                    }
                 }
-            }
+            };
+            c.start_pose = flip(&c.start_pose, 2, true);
+            flip_poses(&mut c.start_poses);
             c.primitives = c.primitives.iter().map(|g| flip(g, 6, false)).collect();
+            for m in &mut c.modes {
+                m.start_pose = flip(&m.start_pose, 2, true);
+                flip_poses(&mut m.start_poses);
+                m.primitives = m.primitives.iter().map(|g| flip(g, 6, false)).collect();
+            }
         }
         out
     }
@@ -682,27 +768,32 @@ impl ConceptLibrary {
             if self.concepts[..i].iter().any(|o| o.name == c.name) {
                 return Err(Error::Library(format!("concept '{}' appears twice", c.name)));
             }
-            if c.length == 0 || c.primitives.len() != c.length {
-                return Err(Error::Library(format!(
-                    "concept '{}': length {} but {} primitive models",
-                    c.name,
-                    c.length,
-                    c.primitives.len()
-                )));
+            if c.modes.iter().any(|m| m.occurrences == 0) {
+                return Err(Error::Library(format!("concept '{}': a group of 0 occurrences", c.name)));
             }
-            c.start_pose.validate(2 * j, &format!("concept '{}' start pose", c.name))?;
-            if let Some(k) = c.start_poses.iter().position(|p| p.len() != 2 * j || p.iter().any(|v| !v.is_finite())) {
-                return Err(Error::Library(format!(
-                    "concept '{}' real start pose {k}: {} numbers or a non-finite one, expected {} finite",
-                    c.name,
-                    c.start_poses[k].len(),
-                    2 * j
-                )));
-            }
-            for (l, g) in c.primitives.iter().enumerate() {
-                g.validate(6 * j + 1, &format!("concept '{}' primitive {l}", c.name))?;
-                if g.mean[6 * j] < 1.0 {
-                    return Err(Error::Library(format!("concept '{}' primitive {l}: mean duration < 1 frame", c.name)));
+            for mi in 0..=c.modes.len() {
+                let Some(m) = c.mode(mi) else { break };
+                let name = if mi == 0 { c.name.clone() } else { format!("{} (group {})", c.name, mi + 1) };
+                if c.length == 0 || m.primitives.len() != c.length {
+                    return Err(Error::Library(format!(
+                        "concept '{name}': length {} but {} primitive models",
+                        c.length,
+                        m.primitives.len()
+                    )));
+                }
+                m.start_pose.validate(2 * j, &format!("concept '{name}' start pose"))?;
+                if let Some(k) = m.start_poses.iter().position(|p| p.len() != 2 * j || p.iter().any(|v| !v.is_finite())) {
+                    return Err(Error::Library(format!(
+                        "concept '{name}' real start pose {k}: {} numbers or a non-finite one, expected {} finite",
+                        m.start_poses[k].len(),
+                        2 * j
+                    )));
+                }
+                for (l, g) in m.primitives.iter().enumerate() {
+                    g.validate(6 * j + 1, &format!("concept '{name}' primitive {l}"))?;
+                    if g.mean[6 * j] < 1.0 {
+                        return Err(Error::Library(format!("concept '{name}' primitive {l}: mean duration < 1 frame")));
+                    }
                 }
             }
         }
@@ -741,6 +832,10 @@ impl ConceptLibrary {
                     Fallback::Medoid => "the medoid and its nearest",
                 };
                 note.push_str(&format!("; fewer than {} within F: kept {how} (up to {t:.1})", self.params.min_kept));
+            }
+            if !r.group_sizes.is_empty() {
+                let sizes: Vec<String> = r.group_sizes.iter().map(|n| n.to_string()).collect();
+                note.push_str(&format!("; further groups of {}", sizes.join(", ")));
             }
             if !included {
                 note.push_str("; EXCLUDED (nothing left)");

@@ -379,6 +379,22 @@ pub(crate) fn nearest_real_pose(c: &ConceptModel, pose: &[[f64; 2]]) -> Result<V
     Ok(best.chunks_exact(2).map(|p| [p[0], p[1]]).collect())
 }
 
+/// The group a block is sampled from ([`ConceptModel::modes`]), in proportion to group size; no
+/// random draw for a one-group concept (so one-group libraries synthesise as before).
+pub(crate) fn pick_mode<'a>(c: &'a ConceptModel, rng: &mut ChaCha8Rng) -> std::borrow::Cow<'a, ConceptModel> {
+    if c.modes.is_empty() {
+        return std::borrow::Cow::Borrowed(c);
+    }
+    let sizes: Vec<usize> = std::iter::once(c.report.after_similarity.max(1)).chain(c.modes.iter().map(|m| m.occurrences)).collect();
+    let mut u = rng.random_range(0..sizes.iter().sum::<usize>());
+    let mut i = 0;
+    while u >= sizes[i] {
+        u -= sizes[i];
+        i += 1;
+    }
+    c.mode(i).expect("index within the groups")
+}
+
 /// The start pose of a block and the pose each of its repetitions closes onto (`None`: a fresh
 /// Gaussian draw per repetition).
 pub(crate) fn block_start(c: &ConceptModel, opts: &SynthOptions, rng: &mut ChaCha8Rng) -> Result<(Vec<[f64; 2]>, bool)> {
@@ -408,7 +424,8 @@ pub fn synthesize(lib: &ConceptLibrary, program: &Program, opts: &SynthOptions) 
     let mut reps = Vec::new();
     let mut k = 0usize;
     for (bi, block) in program.blocks.iter().enumerate() {
-        let c = lib.get(&block.concept)?;
+        let c = pick_mode(lib.get(&block.concept)?, &mut rng);
+        let c: &ConceptModel = &c;
         let (start, close_on_start) = block_start(c, opts, &mut rng)?;
         if bi == 0 && opts.hold > 0 {
             b.push(start.iter().map(|&p| CubicBezier::constant(p)).collect(), opts.hold);

@@ -351,3 +351,55 @@ fn real_start_needs_stored_poses_and_a_bad_one_is_refused() {
     assert!("mean".parse::<StartPose>().unwrap_err().contains("auto, gaussian or real"));
     assert_eq!("auto".parse::<StartPose>(), Ok(StartPose::Auto));
 }
+
+#[test]
+fn groups_fit_further_medoid_groups_and_synthesis_samples_them() {
+    // The simulated occurrences are few per concept; min_kept 4 forces the medoid fallback.
+    let params = |groups: usize| pmc_concepts::LearnParams { min_kept: 4, similarity_threshold: 1e-6, groups, ..pmc_concepts::LearnParams::default() };
+    let one = learn_with(sim_data(), None, &LearnOptions { params: params(1), ..LearnOptions::default() }, "test").unwrap().0;
+    let three = learn_with(sim_data(), None, &LearnOptions { params: params(3), ..LearnOptions::default() }, "test").unwrap().0;
+    assert!(one.concepts.iter().all(|c| c.modes.is_empty() && c.report.group_sizes.is_empty()));
+    let mut any = false;
+    for (a, b) in one.concepts.iter().zip(&three.concepts) {
+        // The first group is the one-group model, unchanged.
+        assert_eq!((&a.primitives, &a.start_pose, &a.start_poses), (&b.primitives, &b.start_pose, &b.start_poses), "{}", a.name);
+        assert!(b.modes.len() <= 2);
+        assert_eq!(b.report.group_sizes, b.modes.iter().map(|m| m.occurrences).collect::<Vec<_>>());
+        for m in &b.modes {
+            assert!(m.occurrences >= 3 && m.start_poses.len() == m.occurrences && m.primitives.len() == b.length);
+            assert_ne!(m.primitives, b.primitives, "a further group repeats the first");
+            any = true;
+        }
+    }
+    assert!(any, "no concept got a further group");
+    // JSON round trip, validation, mirroring; a one-group library synthesises as before.
+    let back = ConceptLibrary::from_json(&three.to_json()).unwrap();
+    assert_eq!(back, three);
+    three.mirrored().validate().unwrap();
+    let p = Program::parse("jump_jack x2; squat x2; push_up x1", &three.names()).unwrap();
+    let plain = ConceptLibrary::from_json(&one.to_json()).unwrap();
+    let a = synthesize(&plain, &p, &opts(2)).unwrap().sequence().unwrap();
+    assert_eq!(a.positions(), synthesize(&one, &p, &opts(2)).unwrap().sequence().unwrap().positions());
+    // With groups, every block starts on a stored pose of one of its concept's groups; over seeds
+    // more than one group is used.
+    let c = three.concepts.iter().find(|c| !c.modes.is_empty()).unwrap();
+    let prog = Program::parse(&format!("{} x1", c.name), &three.names()).unwrap();
+    let mut used = std::collections::BTreeSet::new();
+    for seed in 0..40 {
+        let s = synthesize(&three, &prog, &opts(seed)).unwrap().sequence().unwrap();
+        let first: Vec<f64> = s.frame(0).iter().flat_map(|q| [q[0], q[1]]).collect();
+        let close = |p: &Vec<f64>| p.iter().zip(&first).all(|(x, y)| (x - y).abs() < 1e-6);
+        let g = std::iter::once(&c.start_poses).chain(c.modes.iter().map(|m| &m.start_poses)).position(|ps| ps.iter().any(close));
+        used.insert(g.expect("the first frame is a stored start pose of some group"));
+        assert!(max_frame_step(&s) <= MAX_STEP);
+    }
+    assert!(used.len() >= 2, "only group {used:?} was sampled");
+    // A group with no occurrences is refused on load.
+    let mut bad = three.clone();
+    let k = bad.concepts.iter().position(|c| !c.modes.is_empty()).unwrap();
+    bad.concepts[k].modes[0].occurrences = 0;
+    assert!(ConceptLibrary::from_json(&bad.to_json()).unwrap_err().to_string().contains("group of 0"));
+    let mut bad = three.clone();
+    bad.concepts[k].modes[0].primitives.pop();
+    assert!(ConceptLibrary::from_json(&bad.to_json()).unwrap_err().to_string().contains("group 2"));
+}

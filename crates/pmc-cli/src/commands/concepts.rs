@@ -67,6 +67,11 @@ pub struct LearnArgs {
     /// hold frames of RepCount).
     #[arg(long, default_value = "kept", value_parser = ["kept", "all", "none"])]
     pub start_poses: String,
+    /// Groups of occurrences per concept from the medoid fallback (the medoid group, then the
+    /// medoid group of the rest, ...), each with its own start poses and Gaussians; synthesis
+    /// picks one per block. 1 = one model per concept, as in the supplementary.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=16))]
+    pub groups: u16,
     /// Frame rate the dataset's durations are taken to be in (RepCount records none).
     #[arg(long, default_value_t = 30.0)]
     pub fps: f64,
@@ -120,7 +125,7 @@ fn learn(a: LearnArgs) -> Result<()> {
         "none" => StartPoses::None,
         _ => StartPoses::Kept,
     };
-    let params = LearnParams { similarity_threshold: a.similarity, min_kept: a.min_kept, fallback, align, start_poses };
+    let params = LearnParams { similarity_threshold: a.similarity, min_kept: a.min_kept, fallback, align, start_poses, groups: a.groups as usize };
     let opts = LearnOptions { source, params, fps: a.fps, extract: model.config.extract_params()?, one_facing: !a.keep_facing };
     let name = a.dataset.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
     let how = match source {
@@ -129,7 +134,7 @@ fn learn(a: LearnArgs) -> Result<()> {
     };
     let provenance = format!(
         "learnt from {name} ({} sequences; occurrences from {how}, each span cut into primitives on its own with the \
-         description model's extraction parameters; {}; references: annotated repetitions; F = {}, min_kept = {}, fallback {}, phase alignment {}, start poses stored: {}, fps {}). \
+         description model's extraction parameters; {}; references: annotated repetitions; F = {}, min_kept = {}, fallback {}, phase alignment {}, start poses stored: {}, groups {}, fps {}). \
          RepCount-A (TransRAC, Hu et al. CVPR 2022) with pose and annotations from PoseRAC (Yao et al. 2023); research use.",
         ds.len(),
         if a.keep_facing { "facing kept" } else { "left-facing sequences mirrored" },
@@ -138,6 +143,7 @@ fn learn(a: LearnArgs) -> Result<()> {
         a.fallback,
         a.align,
         a.start_poses,
+        a.groups,
         a.fps
     );
     let (lib, log) = learn_with(&ds, Some(&model), &opts, &provenance)?;

@@ -76,6 +76,9 @@ pub struct SynthesisArgs {
     /// and the whole-repetition Gaussian gets a real-start row too.
     #[arg(long, default_value_t = pmc_concepts::synth::DEFAULT_START)]
     pub start: pmc_concepts::StartPose,
+    /// Groups per concept of the library learnt here (as `pmc concepts learn --groups`).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=16))]
+    pub groups: u16,
 }
 
 #[derive(clap::Args)]
@@ -177,7 +180,7 @@ pub fn run_synthesis(a: SynthesisArgs) -> Result<()> {
         Some(p) => (ConceptLibrary::load(p).map_err(|e| anyhow!("{e}"))?, format!("concept library: {} (given; if it was learnt on held-out videos the PMC rows are optimistic)", p.display())),
         None => {
             let train_ds = subset(&ds, &is_test, false);
-            let (lib, log) = learn_from_dataset(&train_ds, None, &LearnParams::default(), 30.0, "pmc eval synthesis: annotated repetitions of the training split")
+            let (lib, log) = learn_from_dataset(&train_ds, None, &LearnParams { groups: a.groups as usize, ..LearnParams::default() }, 30.0, "pmc eval synthesis: annotated repetitions of the training split")
                 .map_err(|e| anyhow!("learning the concept library: {e}"))?;
             for s in &log.skipped {
                 eprintln!("library: skipped {s}");
