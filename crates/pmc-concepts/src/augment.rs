@@ -33,12 +33,14 @@ pub struct SyntheticOptions {
     pub max_idle: usize,
     /// Start pose of the synthesised blocks ([`SynthOptions::start`]).
     pub start: StartPose,
+    /// Groups per concept of the library [`synthetic_from_videos`] learns ([`LearnParams::groups`]).
+    pub groups: usize,
     pub seed: u64,
 }
 
 impl Default for SyntheticOptions {
     fn default() -> SyntheticOptions {
-        SyntheticOptions { videos: 0, max_blocks: 3, max_count: 8, cov_f: (0.01, 1.0), max_hold: 30, max_idle: 90, start: StartPose::Auto, seed: 0 }
+        SyntheticOptions { videos: 0, max_blocks: 3, max_count: 8, cov_f: (0.01, 1.0), max_hold: 30, max_idle: 90, start: StartPose::Auto, groups: 1, seed: 0 }
     }
 }
 
@@ -138,7 +140,8 @@ fn append_faded(seq: &mut Sequence, next: &Sequence) -> Result<usize> {
 }
 
 /// A concept library learnt from prepared, labelled videos' annotated repetitions (cut with
-/// `extract`, left-facing videos mirrored, default [`LearnParams`]), then [`synthetic_videos`].
+/// `extract`, left-facing videos mirrored, default [`LearnParams`] but `opts.groups`), then
+/// [`synthetic_videos`].
 pub fn synthetic_from_videos(
     videos: &[(Sequence, Labels)],
     extract: &ExtractParams,
@@ -150,7 +153,7 @@ pub fn synthetic_from_videos(
     let ds = Dataset { items: videos.iter().map(|(s, l)| Item { sequence: s.clone(), labels: Some(l.clone()) }).collect() };
     let lo = LearnOptions {
         source: OccurrenceSource::Annotated,
-        params: LearnParams::default(),
+        params: LearnParams { groups: opts.groups.max(1), ..LearnParams::default() },
         extract: *extract,
         ..LearnOptions::default()
     };

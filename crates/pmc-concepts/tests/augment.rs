@@ -56,6 +56,13 @@ fn synthetic_videos_are_labelled_by_their_own_repetitions_and_seeded() {
     }
     let lead_ins = v.iter().filter(|(_, l)| l.cycles[0].0 >= 5).count();
     assert!(lead_ins == 0 || shifted > 0, "{lead_ins} source videos have a lead-in, none was used");
+    // A library of several groups (here with few occurrences, maybe still one) gives valid,
+    // labelled videos too, and the same ones for one group as the default.
+    let g = synthetic_from_videos(&v, &ep, &SyntheticOptions { groups: 3, ..o.clone() }).unwrap();
+    assert_eq!(g.len(), 5);
+    assert!(g.iter().all(|(s, l)| l.count >= 1 && l.cycles.iter().all(|&(a, b)| a < b && b <= s.num_frames())));
+    let g1 = synthetic_from_videos(&v, &ep, &SyntheticOptions { groups: 1, ..o.clone() }).unwrap();
+    assert!(a.iter().zip(&g1).all(|(x, y)| x.1 == y.1 && x.0.num_frames() == y.0.num_frames()));
     // None asked for: none made (and no library learnt).
     assert!(synthetic_from_videos(&[], &ep, &SyntheticOptions::default()).unwrap().is_empty());
     let e = synthetic_from_videos(&v, &ep, &SyntheticOptions { cov_f: (0.5, 0.1), ..o }).unwrap_err().to_string();

@@ -103,6 +103,10 @@ pub struct RecipeOpts {
     /// inside the command stores them) or `gaussian` (near the library's mean body).
     #[arg(long, default_value_t = pmc_concepts::StartPose::Auto)]
     pub synthetic_start: pmc_concepts::StartPose,
+    /// Groups per concept of the library the synthesised videos come from (as `pmc concepts
+    /// learn --groups`).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=16))]
+    pub synthetic_groups: u16,
     /// Print one line per epoch to stderr.
     #[arg(long)]
     pub verbose: bool,
@@ -134,7 +138,7 @@ impl RecipeOpts {
             (None, None) => DEFAULT_SYNTHETIC,
         };
         let val = if videos > 0 { self.synthetic_val } else { 0 };
-        Ok((pmc_concepts::augment::SyntheticOptions { videos: videos + val, seed, start: self.synthetic_start, ..Default::default() }, val))
+        Ok((pmc_concepts::augment::SyntheticOptions { videos: videos + val, seed, start: self.synthetic_start, groups: self.synthetic_groups as usize, ..Default::default() }, val))
     }
 }
 
