@@ -361,7 +361,7 @@ pub(crate) fn sample_pose(c: &ConceptModel, cov_f: f64, rng: &mut ChaCha8Rng) ->
 pub(crate) fn real_pose(c: &ConceptModel, rng: &mut ChaCha8Rng) -> Result<Vec<[f64; 2]>> {
     if c.start_poses.is_empty() {
         return Err(Error::Option(format!(
-            "concept '{}' stores no real start poses (library learnt before they were kept): relearn it or use the gaussian start pose (--start gaussian)",
+            "concept '{}' stores no real start poses (learnt with --start-poses none, as the bundled library is, or before they were kept): use the gaussian start pose (--start gaussian) or a library learnt with pmc concepts learn",
             c.name
         )));
     }
@@ -395,8 +395,8 @@ pub(crate) fn pick_mode<'a>(c: &'a ConceptModel, rng: &mut ChaCha8Rng) -> std::b
     c.mode(i).expect("index within the groups")
 }
 
-/// The start pose of a block and the pose each of its repetitions closes onto (`None`: a fresh
-/// Gaussian draw per repetition).
+/// The start pose of a block, and whether its repetitions close back onto it (`false`: each
+/// closes onto a fresh Gaussian draw).
 pub(crate) fn block_start(c: &ConceptModel, opts: &SynthOptions, rng: &mut ChaCha8Rng) -> Result<(Vec<[f64; 2]>, bool)> {
     match opts.start.resolve(c) {
         StartPose::Real => Ok((real_pose(c, rng)?, true)),
