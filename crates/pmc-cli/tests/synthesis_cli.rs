@@ -23,6 +23,16 @@ fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).to_string()
 }
 
+/// `../shared/data/repcount_dev`, or `None` after printing why the calling test is skipped.
+fn repcount_dev() -> Option<PathBuf> {
+    let ds = repo().join("../shared/data/repcount_dev");
+    if ds.exists() {
+        return Some(ds);
+    }
+    eprintln!("skipped: {} not found (../shared/data is absent)", ds.display());
+    None
+}
+
 /// First frame of a float32 T x J x 2 .npy written by `pmc synthesize`.
 fn first_frame(path: &Path, joints: usize) -> Vec<f32> {
     let b = std::fs::read(path).unwrap();
@@ -54,9 +64,7 @@ fn bundled_library_stores_no_frames_and_says_so_for_a_real_start() {
 
 #[test]
 fn a_learnt_library_starts_on_its_stored_start_poses() {
-    let ds = repo().join("../shared/data/repcount_dev");
-    if !ds.exists() {
-        eprintln!("skipped: {} not found (../shared/data is absent)", ds.display());
+    if repcount_dev().is_none() {
         return;
     }
     let d = scratch("start");
@@ -90,9 +98,7 @@ fn a_learnt_library_starts_on_its_stored_start_poses() {
 
 #[test]
 fn eval_synthesis_reports_both_start_poses() {
-    let ds = repo().join("../shared/data/repcount_dev");
-    if !ds.exists() {
-        eprintln!("skipped: {} not found (../shared/data is absent)", ds.display());
+    if repcount_dev().is_none() {
         return;
     }
     let out = stdout(&pmc_in(&repo(), &["eval", "synthesis", "../shared/data/repcount_dev", "--runs", "1", "--no-controlled", "--json"]));

@@ -472,6 +472,23 @@ fn medoid(occ: &[&Occurrence]) -> (usize, Vec<f64>) {
     (m, dm)
 }
 
+/// The occurrences of `occ` ordered by their distance to its medoid (the medoid first), with
+/// those distances in the same order.
+fn by_distance_to_medoid(occ: &[&Occurrence]) -> (Vec<usize>, Vec<f64>) {
+    let n = occ.len();
+    let (med, dm) = medoid(occ);
+    let row = &dm[med * n..(med + 1) * n];
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| row[a].total_cmp(&row[b]));
+    let dist = order.iter().map(|&i| row[i]).collect();
+    (order, dist)
+}
+
+/// The start pose of an occurrence (its first primitive's u = 0 points, 2J numbers).
+fn start_of(o: &Occurrence) -> Vec<f64> {
+    o.primitives[0].curves.iter().flat_map(|c| c.points[0]).collect()
+}
+
 /// [`Align::Dtw`]: every occurrence (all of length l, at least one) refitted at the medoid's
 /// primitive boundaries carried over by DTW. The medoid itself is returned unchanged.
 fn align_to_medoid(kept: &[&Occurrence]) -> Vec<Vec<Primitive>> {
@@ -564,8 +581,7 @@ impl ConceptLibrary {
                 continue;
             };
             rep.length = l_star;
-            let all_starts: Vec<Vec<f64>> =
-                d.iter().map(|o| o.primitives[0].curves.iter().flat_map(|c| c.points[0]).collect()).collect();
+            let all_starts: Vec<Vec<f64>> = d.iter().map(|o| start_of(o)).collect();
             let d1: Vec<&Occurrence> = d.into_iter().filter(|o| o.primitives.len() == l_star).collect();
             rep.after_length = d1.len();
             let refs: Vec<&Occurrence> = references
@@ -598,25 +614,17 @@ impl ConceptLibrary {
                 // The medoid (least summed distance to the others) and its nearest neighbours: one
                 // coherent group (one camera view, one style), so per-index means stay in phase.
                 let occ: Vec<&Occurrence> = scored.iter().map(|x| x.1).collect();
-                let n = occ.len();
-                let (med, dm) = medoid(&occ);
-                let mut order: Vec<usize> = (0..n).collect();
-                order.sort_by(|&a, &b| dm[med * n + a].total_cmp(&dm[med * n + b]));
                 // At most the closer half of them: with few occurrences, keeping them all would
                 // not filter at all.
-                let k = params.min_kept.min(n.div_ceil(2)).max(1);
-                rep.relaxed_threshold = Some(dm[med * n + order[k - 1]]);
+                let size = |n: usize| params.min_kept.min(n.div_ceil(2));
+                let (order, dist) = by_distance_to_medoid(&occ);
+                let k = size(occ.len()).max(1);
+                rep.relaxed_threshold = Some(dist[k - 1]);
                 // Further groups: the medoid group of what is left, as many times as asked.
                 let mut rest: Vec<&Occurrence> = order[k..].iter().map(|&i| occ[i]).collect();
-                while extra_groups.len() + 1 < params.groups {
-                    let k2 = params.min_kept.min(rest.len().div_ceil(2));
-                    if k2 < 3 {
-                        break;
-                    }
-                    let n2 = rest.len();
-                    let (m2, d2) = medoid(&rest);
-                    let mut o2: Vec<usize> = (0..n2).collect();
-                    o2.sort_by(|&a, &b| d2[m2 * n2 + a].total_cmp(&d2[m2 * n2 + b]));
+                while extra_groups.len() + 1 < params.groups && size(rest.len()) >= 3 {
+                    let k2 = size(rest.len());
+                    let (o2, _) = by_distance_to_medoid(&rest);
                     extra_groups.push(o2[..k2].iter().map(|&i| rest[i]).collect());
                     rest = o2[k2..].iter().map(|&i| rest[i]).collect();
                 }
@@ -632,43 +640,44 @@ impl ConceptLibrary {
                 excluded.push(rep);
                 continue;
             }
-            // One group's (aligned) occurrences, start poses, start-pose Gaussian and per-index
-            // Gaussians.
-            let fit = |grp: &[&Occurrence]| -> Result<(Vec<Occurrence>, Vec<Vec<f64>>, Gaussian, Vec<Gaussian>)> {
+            // One group's (aligned) occurrences, and its model: every start pose, the start-pose
+            // Gaussian and the per-index Gaussians.
+            let fit = |grp: &[&Occurrence]| -> Result<(Vec<Occurrence>, ConceptMode)> {
                 let aligned: Vec<Vec<Primitive>> = match params.align {
                     Align::None => grp.iter().map(|o| o.primitives.clone()).collect(),
                     Align::Dtw => align_to_medoid(grp),
                 };
                 let occ: Vec<Occurrence> =
                     grp.iter().zip(aligned).map(|(o, primitives)| Occurrence { primitives, ..(*o).clone() }).collect();
-                let starts: Vec<Vec<f64>> =
-                    occ.iter().map(|o| o.primitives[0].curves.iter().flat_map(|c| c.points[0]).collect()).collect();
+                let starts: Vec<Vec<f64>> = occ.iter().map(start_of).collect();
                 let start_pose = Gaussian::fit(&starts).ok_or_else(|| Error::Learn(format!("{name}: no start poses")))?;
-                let mut prims = Vec::with_capacity(l_star);
+                let mut primitives = Vec::with_capacity(l_star);
                 for l in 0..l_star {
                     let samples: Vec<Vec<f64>> = occ.iter().map(|o| relative_params(&o.primitives[l])).collect();
-                    prims.push(Gaussian::fit(&samples).ok_or_else(|| Error::Learn(format!("{name}: primitive {l}")))?);
+                    primitives.push(Gaussian::fit(&samples).ok_or_else(|| Error::Learn(format!("{name}: primitive {l}")))?);
                 }
-                Ok((occ, starts, start_pose, prims))
+                Ok((occ, ConceptMode { occurrences: grp.len(), start_pose, start_poses: starts, primitives }))
             };
-            let (kept, starts, start_pose, prims) = fit(&kept)?;
+            let (kept, first) = fit(&kept)?;
             let mut modes = Vec::with_capacity(extra_groups.len());
             for grp in &extra_groups {
-                let (occ, starts, start_pose, primitives) = fit(grp)?;
-                let start_poses = if params.start_poses == StartPoses::None { Vec::new() } else { starts };
-                modes.push(ConceptMode { occurrences: occ.len(), start_pose, start_poses, primitives });
+                let mut m = fit(grp)?.1;
+                if params.start_poses == StartPoses::None {
+                    m.start_poses.clear();
+                }
+                modes.push(m);
             }
             rep.group_sizes = modes.iter().map(|m| m.occurrences).collect();
             let mut model = ConceptModel {
                 name: name.clone(),
                 length: l_star,
-                start_pose,
+                start_pose: first.start_pose,
                 start_poses: match params.start_poses {
-                    StartPoses::Kept => starts,
+                    StartPoses::Kept => first.start_poses,
                     StartPoses::All => all_starts,
                     StartPoses::None => Vec::new(),
                 },
-                primitives: prims,
+                primitives: first.primitives,
                 report: rep,
                 modes,
             };

@@ -357,13 +357,18 @@ pub(crate) fn sample_pose(c: &ConceptModel, cov_f: f64, rng: &mut ChaCha8Rng) ->
     c.start_pose.sample(cov_f, rng).chunks_exact(2).map(|p| [p[0], p[1]]).collect()
 }
 
+/// The error for real-start synthesis of a concept that stores no start poses.
+fn no_real_poses(c: &ConceptModel) -> Error {
+    Error::Option(format!(
+        "concept '{}' stores no real start poses (learnt with --start-poses none, as the bundled library is, or before they were kept): use the gaussian start pose (--start gaussian) or a library learnt with pmc concepts learn",
+        c.name
+    ))
+}
+
 /// One of the concept's real start poses, drawn uniformly.
 pub(crate) fn real_pose(c: &ConceptModel, rng: &mut ChaCha8Rng) -> Result<Vec<[f64; 2]>> {
     if c.start_poses.is_empty() {
-        return Err(Error::Option(format!(
-            "concept '{}' stores no real start poses (learnt with --start-poses none, as the bundled library is, or before they were kept): use the gaussian start pose (--start gaussian) or a library learnt with pmc concepts learn",
-            c.name
-        )));
+        return Err(no_real_poses(c));
     }
     let k = rng.random_range(0..c.start_poses.len());
     Ok(c.start_poses[k].chunks_exact(2).map(|p| [p[0], p[1]]).collect())
@@ -371,11 +376,8 @@ pub(crate) fn real_pose(c: &ConceptModel, rng: &mut ChaCha8Rng) -> Result<Vec<[f
 
 /// The concept's real start pose nearest to `pose` (mean joint distance; ties to the first).
 pub(crate) fn nearest_real_pose(c: &ConceptModel, pose: &[[f64; 2]]) -> Result<Vec<[f64; 2]>> {
-    if c.start_poses.is_empty() {
-        return real_pose(c, &mut ChaCha8Rng::seed_from_u64(0));
-    }
     let d = |p: &[f64]| -> f64 { p.chunks_exact(2).zip(pose).map(|(a, b)| dist([a[0], a[1]], *b)).sum() };
-    let best = c.start_poses.iter().min_by(|a, b| d(a).total_cmp(&d(b))).expect("non-empty");
+    let best = c.start_poses.iter().min_by(|a, b| d(a).total_cmp(&d(b))).ok_or_else(|| no_real_poses(c))?;
     Ok(best.chunks_exact(2).map(|p| [p[0], p[1]]).collect())
 }
 
