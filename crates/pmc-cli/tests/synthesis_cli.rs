@@ -46,7 +46,11 @@ fn bundled_library_stores_no_frames_and_says_so_for_a_real_start() {
     let lib: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(repo().join("models/default/concepts.json")).unwrap()).unwrap();
     assert_eq!(lib["params"]["start_poses"], "none");
-    assert!(lib["concepts"].as_array().unwrap().iter().all(|c| c.get("start_poses").is_none()), "the bundled library must hold no RepCount frame");
+    assert_eq!(lib["params"]["groups"], 1);
+    let no_frames = |c: &serde_json::Value| {
+        c.get("start_poses").is_none() && c.get("modes").and_then(|m| m.as_array()).is_none_or(|m| m.iter().all(|g| g.get("start_poses").is_none()))
+    };
+    assert!(lib["concepts"].as_array().unwrap().iter().all(no_frames), "the bundled library must hold no RepCount frame");
     // The default (auto) synthesises from the mean start pose there; real is a one-line error.
     let out = stdout(&pmc_in(&d, &["synthesize", "squat x2", "-o", "a.npy"]));
     assert!(out.contains("2 repetitions"), "{out}");
@@ -72,13 +76,16 @@ fn a_learnt_library_starts_on_its_stored_start_poses() {
     stdout(&pmc_in(&repo(), &["concepts", "learn", "../shared/data/repcount_dev", "-o", lib_path.to_str().unwrap()]));
     let lib: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&lib_path).unwrap()).unwrap();
     let squat = lib["concepts"].as_array().unwrap().iter().find(|c| c["name"] == "squat").expect("squat");
-    let poses: Vec<Vec<f64>> = squat["start_poses"]
-        .as_array()
-        .expect("a library learnt with the defaults stores real start poses")
+    // The defaults: three groups, and every occurrence's start pose stored in the group with the
+    // nearest mean body.
+    let groups: Vec<&serde_json::Value> = std::iter::once(squat).chain(squat["modes"].as_array().expect("further groups").iter()).collect();
+    assert_eq!(groups.len(), 3);
+    let poses: Vec<Vec<f64>> = groups
         .iter()
+        .flat_map(|g| g["start_poses"].as_array().expect("a library learnt with the defaults stores real start poses").iter())
         .map(|p| p.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect())
         .collect();
-    assert_eq!(poses.len() as u64, squat["report"]["after_similarity"].as_u64().unwrap());
+    assert_eq!(poses.len() as u64, squat["report"]["found"].as_u64().unwrap());
     let joints = poses[0].len() / 2;
     // auto (the default) and real start on a stored pose; gaussian does not.
     for (seed, start) in [("1", "real"), ("2", "real"), ("1", "gaussian"), ("3", "auto"), ("4", "")] {
@@ -121,8 +128,10 @@ fn eval_synthesis_reports_both_start_poses() {
         ]
     );
     let mm = |name: &str| rows.iter().find(|r| r["name"] == name).unwrap()["mm"]["mean"].as_f64().unwrap();
-    // Real bodies add within-class variety that the mean start pose does not have.
-    assert!(mm("pmc cov_f=0.01") > 3.0 * mm("pmc cov_f=0.01 start=gaussian"), "{out}");
+    // Real bodies add within-class variety that the mean start pose does not have: with every
+    // occurrence's start pose (the library default) PMC's MM is within 25% of the real row's.
+    assert!(mm("pmc cov_f=0.01") > 2.0 * mm("pmc cov_f=0.01 start=gaussian"), "{out}");
+    assert!((mm("pmc cov_f=0.01") / mm("real") - 1.0).abs() <= 0.25, "{out}");
     assert!(mm("whole-rep gaussian cov_f=0.01 start=real") > 3.0 * mm("whole-rep gaussian cov_f=0.01"), "{out}");
     assert!(v["controlled"].as_array().unwrap().is_empty());
 }

@@ -4,7 +4,7 @@
 //! --synthetic N` (built per fold from that fold's training videos only) use them.
 
 use crate::describe::{learn_with, LearnOptions, OccurrenceSource};
-use crate::library::{ConceptLibrary, LearnParams};
+use crate::library::{ConceptLibrary, LearnParams, StartPoses, DEFAULT_GROUPS, DEFAULT_START_POSES};
 use crate::roundtrip::random_program;
 use crate::synth::{synthesize, StartPose, SynthOptions};
 use crate::{Error, Result};
@@ -35,12 +35,14 @@ pub struct SyntheticOptions {
     pub start: StartPose,
     /// Groups per concept of the library [`synthetic_from_videos`] learns ([`LearnParams::groups`]).
     pub groups: usize,
+    /// Start poses that library stores ([`LearnParams::start_poses`]).
+    pub start_poses: StartPoses,
     pub seed: u64,
 }
 
 impl Default for SyntheticOptions {
     fn default() -> SyntheticOptions {
-        SyntheticOptions { videos: 0, max_blocks: 3, max_count: 8, cov_f: (0.01, 1.0), max_hold: 30, max_idle: 90, start: StartPose::Auto, groups: 1, seed: 0 }
+        SyntheticOptions { videos: 0, max_blocks: 3, max_count: 8, cov_f: (0.01, 1.0), max_hold: 30, max_idle: 90, start: StartPose::Auto, groups: DEFAULT_GROUPS, start_poses: DEFAULT_START_POSES, seed: 0 }
     }
 }
 
@@ -153,7 +155,7 @@ pub fn synthetic_from_videos(
     let ds = Dataset { items: videos.iter().map(|(s, l)| Item { sequence: s.clone(), labels: Some(l.clone()) }).collect() };
     let lo = LearnOptions {
         source: OccurrenceSource::Annotated,
-        params: LearnParams { groups: opts.groups.max(1), ..LearnParams::default() },
+        params: LearnParams { groups: opts.groups.max(1), start_poses: opts.start_poses, ..LearnParams::default() },
         extract: *extract,
         ..LearnOptions::default()
     };

@@ -328,7 +328,8 @@ impl Timeline {
             }
         };
         let mut prev_concept: Option<String> = None;
-        let mut block_pose: Option<Vec<[f64; 2]>> = None;
+        // A run's real start pose and the group it belongs to.
+        let mut block_pose: Option<(Vec<[f64; 2]>, usize)> = None;
         for (i, it) in self.items.iter().enumerate() {
             let f0 = b.frame;
             let k0 = b.prims.len();
@@ -366,23 +367,26 @@ impl Timeline {
                     }
                 }
                 Item::Rep { block, concept, prims: None, speed } => {
-                    let c = lib.get(concept)?;
+                    let all = lib.get(concept)?;
                     let new_block = prev_concept.as_deref() != Some(concept.as_str());
                     // A real start pose is chosen once per run of sampled repetitions of a concept,
                     // which close back onto it: the stored one nearest to the pose the edit is at
-                    // (the input's own body, as near as the library has it). Gaussian ones are
-                    // drawn for every repetition.
-                    let real = opts.start.resolve(c) == StartPose::Real;
-                    let start = if real {
+                    // (the input's own body, as near as the library has it), over every group,
+                    // and the run moves like that pose's group. Gaussian ones are drawn for every
+                    // repetition, from the first group.
+                    let real = opts.start.resolve(all) == StartPose::Real;
+                    let (start, group) = if real {
                         match (&block_pose, new_block, b.pose()) {
-                            (Some(p), false, _) => p.clone(),
-                            (_, _, Some(cur)) => nearest_real_pose(c, &cur)?,
-                            (_, _, None) => real_pose(c, &mut rng)?,
+                            (Some((p, g)), false, _) => (p.clone(), *g),
+                            (_, _, Some(cur)) => nearest_real_pose(all, &cur)?,
+                            (_, _, None) => (real_pose(all, &mut rng)?, 0),
                         }
                     } else {
-                        sample_pose(c, opts.cov_f, &mut rng)
+                        (sample_pose(all, opts.cov_f, &mut rng), 0)
                     };
-                    block_pose = real.then(|| start.clone());
+                    let c = all.mode(group).expect("a group of this concept");
+                    let c: &crate::ConceptModel = &c;
+                    block_pose = real.then(|| (start.clone(), group));
                     if new_block {
                         b.blend_to(&start, false);
                     }

@@ -197,7 +197,7 @@ pub struct LearnParams {
     pub align: Align,
     /// Whose start poses each concept stores for real-start synthesis
     /// ([`crate::StartPose::Real`]). Files written before this option read as `kept`.
-    #[serde(default)]
+    #[serde(default = "kept_start_poses")]
     pub start_poses: StartPoses,
     /// Groups of occurrences per concept fitted by the medoid fallback: the medoid group, then
     /// the medoid group of what is left, and so on (each at most `min_kept` and at most the closer
@@ -211,20 +211,59 @@ fn one_group() -> usize {
     1
 }
 
+fn kept_start_poses() -> StartPoses {
+    StartPoses::Kept
+}
+
+/// Groups per concept by default ([`LearnParams::groups`]): `pmc concepts learn --groups`,
+/// `pmc eval synthesis --groups`, `pmc train --synthetic-groups`.
+pub const DEFAULT_GROUPS: usize = 3;
+
+/// Start poses a library stores by default ([`LearnParams::start_poses`]).
+pub const DEFAULT_START_POSES: StartPoses = StartPoses::Nearest;
+
 /// The occurrences whose start poses a concept stores.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StartPoses {
     /// The kept occurrences, whose primitives the Gaussians are fitted on: body, camera view and
     /// movement come from the same group.
-    #[default]
     Kept,
     /// Every occurrence found for the concept (any length, before filtering): more bodies and
     /// views than the movement model was fitted on.
     All,
+    /// Every occurrence found: each group stores its own occurrences' start poses, and each
+    /// occurrence no group kept goes to the group whose mean start pose is nearest (Euclidean over
+    /// the 2J coordinates). Every body and view of the data, each moving like the group of bodies
+    /// most like it. With one group, the same poses as `all`.
+    Nearest,
     /// None: the library holds fitted parameters only (the bundled one: stored start poses would
     /// be frames of its training data); real-start synthesis is then unavailable.
     None,
+}
+
+impl std::str::FromStr for StartPoses {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<StartPoses, String> {
+        match s {
+            "kept" => Ok(StartPoses::Kept),
+            "all" => Ok(StartPoses::All),
+            "nearest" => Ok(StartPoses::Nearest),
+            "none" => Ok(StartPoses::None),
+            _ => Err(format!("unknown start-pose set '{s}' (expected kept, all, nearest or none)")),
+        }
+    }
+}
+
+impl std::fmt::Display for StartPoses {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            StartPoses::Kept => "kept",
+            StartPoses::All => "all",
+            StartPoses::Nearest => "nearest",
+            StartPoses::None => "none",
+        })
+    }
 }
 
 /// Phase alignment of the kept occurrences before fitting (a departure from the supplementary,
@@ -257,7 +296,7 @@ pub enum Fallback {
 
 impl Default for LearnParams {
     fn default() -> LearnParams {
-        LearnParams { similarity_threshold: 8.0, min_kept: 20, fallback: Fallback::Medoid, align: Align::None, start_poses: StartPoses::Kept, groups: 1 }
+        LearnParams { similarity_threshold: 8.0, min_kept: 20, fallback: Fallback::Medoid, align: Align::None, start_poses: DEFAULT_START_POSES, groups: DEFAULT_GROUPS }
     }
 }
 
@@ -582,6 +621,7 @@ impl ConceptLibrary {
             };
             rep.length = l_star;
             let all_starts: Vec<Vec<f64>> = d.iter().map(|o| start_of(o)).collect();
+            let all_keys: Vec<(&str, (usize, usize))> = d.iter().map(|o| (o.source.as_str(), o.frames)).collect();
             let d1: Vec<&Occurrence> = d.into_iter().filter(|o| o.primitives.len() == l_star).collect();
             rep.after_length = d1.len();
             let refs: Vec<&Occurrence> = references
@@ -658,7 +698,7 @@ impl ConceptLibrary {
                 }
                 Ok((occ, ConceptMode { occurrences: grp.len(), start_pose, start_poses: starts, primitives }))
             };
-            let (kept, first) = fit(&kept)?;
+            let (kept, mut first) = fit(&kept)?;
             let mut modes = Vec::with_capacity(extra_groups.len());
             for grp in &extra_groups {
                 let mut m = fit(grp)?.1;
@@ -667,13 +707,35 @@ impl ConceptLibrary {
                 }
                 modes.push(m);
             }
+            if params.start_poses == StartPoses::Nearest {
+                let in_group = |key: &(&str, (usize, usize))| {
+                    kept.iter().chain(extra_groups.iter().flatten().copied()).any(|o| (o.source.as_str(), o.frames) == *key)
+                };
+                for (start, key) in all_starts.iter().zip(&all_keys) {
+                    if in_group(key) {
+                        continue;
+                    }
+                    let sq = |g: &Gaussian| g.mean.iter().zip(start).map(|(a, b)| (a - b) * (a - b)).sum::<f64>();
+                    let mut best = (sq(&first.start_pose), None);
+                    for (i, m) in modes.iter().enumerate() {
+                        let d2 = sq(&m.start_pose);
+                        if d2 < best.0 {
+                            best = (d2, Some(i));
+                        }
+                    }
+                    match best.1 {
+                        None => first.start_poses.push(start.clone()),
+                        Some(i) => modes[i].start_poses.push(start.clone()),
+                    }
+                }
+            }
             rep.group_sizes = modes.iter().map(|m| m.occurrences).collect();
             let mut model = ConceptModel {
                 name: name.clone(),
                 length: l_star,
                 start_pose: first.start_pose,
                 start_poses: match params.start_poses {
-                    StartPoses::Kept => first.start_poses,
+                    StartPoses::Kept | StartPoses::Nearest => first.start_poses,
                     StartPoses::All => all_starts,
                     StartPoses::None => Vec::new(),
                 },

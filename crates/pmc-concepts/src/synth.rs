@@ -374,11 +374,17 @@ pub(crate) fn real_pose(c: &ConceptModel, rng: &mut ChaCha8Rng) -> Result<Vec<[f
     Ok(c.start_poses[k].chunks_exact(2).map(|p| [p[0], p[1]]).collect())
 }
 
-/// The concept's real start pose nearest to `pose` (mean joint distance; ties to the first).
-pub(crate) fn nearest_real_pose(c: &ConceptModel, pose: &[[f64; 2]]) -> Result<Vec<[f64; 2]>> {
+/// The concept's real start pose nearest to `pose` over every group (mean joint distance; ties
+/// to the first), and its group ([`ConceptModel::mode`]).
+pub(crate) fn nearest_real_pose(c: &ConceptModel, pose: &[[f64; 2]]) -> Result<(Vec<[f64; 2]>, usize)> {
     let d = |p: &[f64]| -> f64 { p.chunks_exact(2).zip(pose).map(|(a, b)| dist([a[0], a[1]], *b)).sum() };
-    let best = c.start_poses.iter().min_by(|a, b| d(a).total_cmp(&d(b))).ok_or_else(|| no_real_poses(c))?;
-    Ok(best.chunks_exact(2).map(|p| [p[0], p[1]]).collect())
+    let groups = std::iter::once(&c.start_poses).chain(c.modes.iter().map(|m| &m.start_poses));
+    let best = groups
+        .enumerate()
+        .flat_map(|(g, ps)| ps.iter().map(move |p| (g, p)))
+        .min_by(|a, b| d(a.1).total_cmp(&d(b.1)))
+        .ok_or_else(|| no_real_poses(c))?;
+    Ok((best.1.chunks_exact(2).map(|p| [p[0], p[1]]).collect(), best.0))
 }
 
 /// The group a block is sampled from ([`ConceptModel::modes`]), in proportion to group size; no
@@ -387,7 +393,13 @@ pub(crate) fn pick_mode<'a>(c: &'a ConceptModel, rng: &mut ChaCha8Rng) -> std::b
     if c.modes.is_empty() {
         return std::borrow::Cow::Borrowed(c);
     }
-    let sizes: Vec<usize> = std::iter::once(c.report.after_similarity.max(1)).chain(c.modes.iter().map(|m| m.occurrences)).collect();
+    // A group's weight is the population it stands for: its stored start poses where it has any
+    // (with `--start-poses nearest` they include the occurrences given to it), else the
+    // occurrences it was fitted on.
+    let weight = |stored: usize, fitted: usize| if stored > 0 { stored } else { fitted.max(1) };
+    let sizes: Vec<usize> = std::iter::once(weight(c.start_poses.len(), c.report.after_similarity))
+        .chain(c.modes.iter().map(|m| weight(m.start_poses.len(), m.occurrences)))
+        .collect();
     let mut u = rng.random_range(0..sizes.iter().sum::<usize>());
     let mut i = 0;
     while u >= sizes[i] {
@@ -457,4 +469,38 @@ pub fn synthesize(lib: &ConceptLibrary, program: &Program, opts: &SynthOptions) 
     }
     let name = program.to_string();
     Ok(Synthesis { program: b.finish(&name, opts.fps)?, repetitions: reps })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::library::{ConceptMode, ConceptReport, Gaussian};
+
+    fn g(mean: Vec<f64>) -> Gaussian {
+        let var = vec![1.0; mean.len()];
+        Gaussian { mean, var }
+    }
+
+    #[test]
+    fn nearest_real_pose_searches_every_group() {
+        // One joint: the first group stores x = 0 and 10, the second x = 100, the third none.
+        let c = ConceptModel {
+            name: "c".into(),
+            length: 1,
+            start_pose: g(vec![5.0, 0.0]),
+            start_poses: vec![vec![0.0, 0.0], vec![10.0, 0.0]],
+            primitives: vec![g(vec![0.0; 7])],
+            report: ConceptReport::default(),
+            modes: vec![
+                ConceptMode { occurrences: 3, start_pose: g(vec![100.0, 0.0]), start_poses: vec![vec![100.0, 0.0]], primitives: vec![g(vec![0.0; 7])] },
+                ConceptMode { occurrences: 3, start_pose: g(vec![50.0, 0.0]), start_poses: Vec::new(), primitives: vec![g(vec![0.0; 7])] },
+            ],
+        };
+        assert_eq!(nearest_real_pose(&c, &[[80.0, 0.0]]).unwrap(), (vec![[100.0, 0.0]], 1));
+        assert_eq!(nearest_real_pose(&c, &[[7.0, 0.0]]).unwrap(), (vec![[10.0, 0.0]], 0));
+        // A tie goes to the first.
+        assert_eq!(nearest_real_pose(&c, &[[5.0, 0.0]]).unwrap(), (vec![[0.0, 0.0]], 0));
+        let none = ConceptModel { start_poses: Vec::new(), modes: Vec::new(), ..c };
+        assert!(nearest_real_pose(&none, &[[0.0, 0.0]]).is_err());
+    }
 }

@@ -28,6 +28,17 @@ fn sim_lib() -> &'static ConceptLibrary {
     L.get_or_init(|| learn_with(sim_data(), None, &LearnOptions::default(), "test").expect("learn").0)
 }
 
+/// One group per concept storing its kept occurrences' start poses (the supplementary's model,
+/// plus the poses): what the start-pose tests look at.
+fn kept_lib() -> &'static ConceptLibrary {
+    static L: OnceLock<ConceptLibrary> = OnceLock::new();
+    L.get_or_init(|| learn_with(sim_data(), None, &kept_opts(pmc_concepts::StartPoses::Kept), "test").expect("learn").0)
+}
+
+fn kept_opts(start_poses: pmc_concepts::StartPoses) -> LearnOptions {
+    LearnOptions { params: pmc_concepts::LearnParams { start_poses, groups: 1, ..LearnOptions::default().params }, ..LearnOptions::default() }
+}
+
 fn opts(seed: u64) -> SynthOptions {
     SynthOptions { seed, ..SynthOptions::default() }
 }
@@ -266,7 +277,7 @@ fn repcount_library_synthesises_continuous_motion() {
 #[test]
 fn real_start_poses_are_kept_occurrences_and_blocks_close_onto_them() {
     use pmc_concepts::StartPose;
-    let lib = sim_lib();
+    let lib = kept_lib();
     for c in &lib.concepts {
         // One stored start pose per kept occurrence, each 2J numbers; their mean is the Gaussian's.
         assert_eq!(c.start_poses.len(), c.report.after_similarity, "{}", c.name);
@@ -300,20 +311,12 @@ fn real_start_poses_are_kept_occurrences_and_blocks_close_onto_them() {
     // The default, auto, is real for a library that stores start poses.
     assert_eq!(synthesize(lib, &p, &opts(4)).unwrap().sequence().unwrap().positions(), seq.positions());
     // `StartPoses::All` stores every occurrence's start pose; the movement model is the same.
-    let all_opts = LearnOptions {
-        params: pmc_concepts::LearnParams { start_poses: pmc_concepts::StartPoses::All, ..LearnOptions::default().params },
-        ..LearnOptions::default()
-    };
-    let all = learn_with(sim_data(), None, &all_opts, "test").unwrap().0;
+    let all = learn_with(sim_data(), None, &kept_opts(pmc_concepts::StartPoses::All), "test").unwrap().0;
     for (a, k) in all.concepts.iter().zip(&lib.concepts) {
         assert_eq!(a.start_poses.len(), a.report.found);
         assert_eq!((&a.primitives, &a.start_pose), (&k.primitives, &k.start_pose));
     }
-    let none_opts = LearnOptions {
-        params: pmc_concepts::LearnParams { start_poses: pmc_concepts::StartPoses::None, ..LearnOptions::default().params },
-        ..LearnOptions::default()
-    };
-    let none = learn_with(sim_data(), None, &none_opts, "test").unwrap().0;
+    let none = learn_with(sim_data(), None, &kept_opts(pmc_concepts::StartPoses::None), "test").unwrap().0;
     assert!(none.concepts.iter().all(|c| c.start_poses.is_empty()));
     // The mirrored library mirrors the stored poses too.
     let m = lib.mirrored();
@@ -355,7 +358,13 @@ fn real_start_needs_stored_poses_and_a_bad_one_is_refused() {
 #[test]
 fn groups_fit_further_medoid_groups_and_synthesis_samples_them() {
     // The simulated occurrences are few per concept; min_kept 4 forces the medoid fallback.
-    let params = |groups: usize| pmc_concepts::LearnParams { min_kept: 4, similarity_threshold: 1e-6, groups, ..pmc_concepts::LearnParams::default() };
+    let params = |groups: usize| pmc_concepts::LearnParams {
+        min_kept: 4,
+        similarity_threshold: 1e-6,
+        groups,
+        start_poses: pmc_concepts::StartPoses::Kept,
+        ..pmc_concepts::LearnParams::default()
+    };
     let one = learn_with(sim_data(), None, &LearnOptions { params: params(1), ..LearnOptions::default() }, "test").unwrap().0;
     let three = learn_with(sim_data(), None, &LearnOptions { params: params(3), ..LearnOptions::default() }, "test").unwrap().0;
     assert!(one.concepts.iter().all(|c| c.modes.is_empty() && c.report.group_sizes.is_empty()));
@@ -402,4 +411,61 @@ fn groups_fit_further_medoid_groups_and_synthesis_samples_them() {
     let mut bad = three.clone();
     bad.concepts[k].modes[0].primitives.pop();
     assert!(ConceptLibrary::from_json(&bad.to_json()).unwrap_err().to_string().contains("group 2"));
+}
+
+#[test]
+fn nearest_start_poses_give_every_occurrence_to_the_group_with_the_nearest_mean_body() {
+    use pmc_concepts::StartPoses;
+    let params = |groups: usize, start_poses: StartPoses| pmc_concepts::LearnParams {
+        min_kept: 4,
+        similarity_threshold: 1e-6,
+        groups,
+        start_poses,
+        ..pmc_concepts::LearnParams::default()
+    };
+    let learn = |p| learn_with(sim_data(), None, &LearnOptions { params: p, ..LearnOptions::default() }, "test").unwrap().0;
+    let kept = learn(params(3, StartPoses::Kept));
+    let near = learn(params(3, StartPoses::Nearest));
+    let all1 = learn(params(1, StartPoses::All));
+    let near1 = learn(params(1, StartPoses::Nearest));
+    let sq = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum::<f64>();
+    let mut added = 0;
+    for ((k, n), (a1, n1)) in kept.concepts.iter().zip(&near.concepts).zip(all1.concepts.iter().zip(&near1.concepts)) {
+        // The movement models are those of `kept`; only the stored poses differ.
+        assert_eq!((&k.primitives, &k.start_pose), (&n.primitives, &n.start_pose), "{}", k.name);
+        // With one group, the same poses as `all` (as a set: every occurrence found).
+        let mut x = a1.start_poses.clone();
+        let mut y = n1.start_poses.clone();
+        x.sort_by(|p, q| p.partial_cmp(q).unwrap());
+        y.sort_by(|p, q| p.partial_cmp(q).unwrap());
+        assert_eq!(x, y, "{}", k.name);
+        // Every occurrence found is stored once, in some group; each group keeps its own.
+        let groups: Vec<(&Vec<Vec<f64>>, &Vec<Vec<f64>>, &pmc_concepts::library::Gaussian)> = std::iter::once((&k.start_poses, &n.start_poses, &n.start_pose))
+            .chain(k.modes.iter().zip(&n.modes).map(|(a, b)| (&a.start_poses, &b.start_poses, &b.start_pose)))
+            .collect();
+        assert_eq!(groups.iter().map(|g| g.1.len()).sum::<usize>(), n.report.found, "{}", k.name);
+        for (gi, (own, stored, _)) in groups.iter().enumerate() {
+            assert_eq!(&stored[..own.len()], &own[..], "{} group {gi} lost its own poses", k.name);
+            // A pose added to a group is no nearer to another group's mean body.
+            added += stored.len() - own.len();
+            for p in &stored[own.len()..] {
+                let d = sq(p, &groups[gi].2.mean);
+                assert!(groups.iter().all(|g| sq(p, &g.2.mean) >= d), "{} group {gi}", k.name);
+            }
+        }
+    }
+    assert!(added > 0, "no occurrence outside the groups: the test shows nothing");
+    let back = ConceptLibrary::from_json(&near.to_json()).unwrap();
+    assert_eq!(back, near);
+    near.mirrored().validate().unwrap();
+    assert_eq!("nearest".parse::<StartPoses>().unwrap(), StartPoses::Nearest);
+    // The defaults: three groups, nearest start poses; a file written before these options
+    // existed reads as what it was learnt with (one group, kept start poses).
+    let d = pmc_concepts::LearnParams::default();
+    assert_eq!((d.groups, d.start_poses), (3, StartPoses::Nearest));
+    let mut v: serde_json::Value = serde_json::to_value(&d).unwrap();
+    v.as_object_mut().unwrap().retain(|k, _| k != "groups" && k != "start_poses");
+    let old: pmc_concepts::LearnParams = serde_json::from_value(v).unwrap();
+    assert_eq!((old.groups, old.start_poses), (1, StartPoses::Kept));
+    assert!("closest".parse::<StartPoses>().unwrap_err().contains("kept, all, nearest or none"));
 }

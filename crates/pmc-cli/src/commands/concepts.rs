@@ -5,7 +5,7 @@ use super::common;
 use pmc_io::Format;
 use anyhow::{Context as _, Result};
 use pmc_concepts::describe::{learn_with, LearnOptions, OccurrenceSource};
-use pmc_concepts::{Align, ConceptLibrary, Fallback, LearnParams, StartPoses};
+use pmc_concepts::{Align, ConceptLibrary, Fallback, LearnParams};
 use pmc_describe::model::Model;
 use std::path::PathBuf;
 
@@ -27,7 +27,7 @@ pub enum Sub {
 }
 
 #[derive(clap::Args)]
-#[command(after_help = "Examples:\n  pmc concepts learn ../shared/data/repcount_dev -o models/default/concepts.json --start-poses none\n  pmc concepts learn ../shared/data/repcount_dev -o lib.json   # stores real start poses: local use only\n  pmc concepts learn ../shared/data/repcount_dev --from aligned -o lib.json")]
+#[command(after_help = "Examples:\n  pmc concepts learn ../shared/data/repcount_dev -o models/default/concepts.json --start-poses none --groups 1\n  pmc concepts learn ../shared/data/repcount_dev -o lib.json   # stores real start poses: local use only\n  pmc concepts learn ../shared/data/repcount_dev --from aligned -o lib.json")]
 pub struct LearnArgs {
     pub dataset: PathBuf,
     #[arg(long, default_value = "auto", value_parser = common::parse_format)]
@@ -62,15 +62,16 @@ pub struct LearnArgs {
     #[arg(long, default_value = "none", value_parser = ["none", "dtw"])]
     pub align: String,
     /// Whose start poses each concept stores for real-start synthesis (`pmc synthesize --start`):
-    /// `kept` (the occurrences the movement model is fitted on), `all` (every occurrence found,
-    /// before filtering) or `none` (fitted parameters only; the bundled library, which must not
-    /// hold frames of RepCount).
-    #[arg(long, default_value = "kept", value_parser = ["kept", "all", "none"])]
-    pub start_poses: String,
+    /// `kept` (each group's own occurrences, those its movement is fitted on), `all` (every occurrence found,
+    /// before filtering, all in the first group), `nearest` (every occurrence found, each in the
+    /// group whose mean start pose is nearest) or `none` (fitted parameters only; the bundled
+    /// library, which must not hold frames of RepCount).
+    #[arg(long, default_value_t = pmc_concepts::library::DEFAULT_START_POSES)]
+    pub start_poses: pmc_concepts::StartPoses,
     /// Groups of occurrences per concept from the medoid fallback (the medoid group, then the
     /// medoid group of the rest, ...), each with its own start poses and Gaussians; synthesis
     /// picks one per block. 1 = one model per concept, as in the supplementary.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=16))]
+    #[arg(long, default_value_t = pmc_concepts::library::DEFAULT_GROUPS as u16, value_parser = clap::value_parser!(u16).range(1..=16))]
     pub groups: u16,
     /// Frame rate the dataset's durations are taken to be in (RepCount records none).
     #[arg(long, default_value_t = 30.0)]
@@ -120,11 +121,7 @@ fn learn(a: LearnArgs) -> Result<()> {
     let source = if a.from == "aligned" { OccurrenceSource::Aligned } else { OccurrenceSource::Annotated };
     let fallback = if a.fallback == "medoid" { Fallback::Medoid } else { Fallback::Nearest };
     let align = if a.align == "dtw" { Align::Dtw } else { Align::None };
-    let start_poses = match a.start_poses.as_str() {
-        "all" => StartPoses::All,
-        "none" => StartPoses::None,
-        _ => StartPoses::Kept,
-    };
+    let start_poses = a.start_poses;
     let params = LearnParams { similarity_threshold: a.similarity, min_kept: a.min_kept, fallback, align, start_poses, groups: a.groups as usize };
     let opts = LearnOptions { source, params, fps: a.fps, extract: model.config.extract_params()?, one_facing: !a.keep_facing };
     let name = a.dataset.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();

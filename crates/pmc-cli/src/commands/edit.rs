@@ -39,11 +39,12 @@ pub struct Args {
     pub seed: u64,
     #[arg(long = "cov-f", default_value_t = 0.01)]
     pub cov_f: f64,
-    /// Start pose of each inserted block of sampled repetitions: `gaussian` (drawn around the
-    /// library's mean start pose; the default here: inserted next to the input's own person, the
-    /// mean body joins it best) or `real` (the learnt occurrence's start pose nearest to the pose
-    /// the edit is at).
-    #[arg(long, default_value_t = pmc_concepts::StartPose::Gaussian)]
+    /// Start pose of each inserted block of sampled repetitions: `real` (the stored start pose,
+    /// over every group of the concept, nearest to the pose the edit is at; the block then moves
+    /// like that pose's group), `gaussian` (drawn around the first group's mean start pose) or
+    /// `auto` (the default: `real` where the library stores start poses, `gaussian` where it does
+    /// not, as with the bundled library).
+    #[arg(long, default_value_t = pmc_concepts::synth::DEFAULT_START)]
     pub start: pmc_concepts::StartPose,
     #[arg(long, default_value_t = 8)]
     pub beam: usize,

@@ -77,8 +77,11 @@ pub struct SynthesisArgs {
     #[arg(long, default_value_t = pmc_concepts::synth::DEFAULT_START)]
     pub start: pmc_concepts::StartPose,
     /// Groups per concept of the library learnt here (as `pmc concepts learn --groups`).
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=16))]
+    #[arg(long, default_value_t = pmc_concepts::library::DEFAULT_GROUPS as u16, value_parser = clap::value_parser!(u16).range(1..=16))]
     pub groups: u16,
+    /// Start poses the library learnt here stores (as `pmc concepts learn --start-poses`).
+    #[arg(long, default_value_t = pmc_concepts::library::DEFAULT_START_POSES)]
+    pub start_poses: pmc_concepts::StartPoses,
 }
 
 #[derive(clap::Args)]
@@ -180,7 +183,7 @@ pub fn run_synthesis(a: SynthesisArgs) -> Result<()> {
         Some(p) => (ConceptLibrary::load(p).map_err(|e| anyhow!("{e}"))?, format!("concept library: {} (given; if it was learnt on held-out videos the PMC rows are optimistic)", p.display())),
         None => {
             let train_ds = subset(&ds, &is_test, false);
-            let (lib, log) = learn_from_dataset(&train_ds, None, &LearnParams { groups: a.groups as usize, ..LearnParams::default() }, 30.0, "pmc eval synthesis: annotated repetitions of the training split")
+            let (lib, log) = learn_from_dataset(&train_ds, None, &LearnParams { groups: a.groups as usize, start_poses: a.start_poses, ..LearnParams::default() }, 30.0, "pmc eval synthesis: annotated repetitions of the training split")
                 .map_err(|e| anyhow!("learning the concept library: {e}"))?;
             for s in &log.skipped {
                 eprintln!("library: skipped {s}");

@@ -105,8 +105,12 @@ pub struct RecipeOpts {
     pub synthetic_start: pmc_concepts::StartPose,
     /// Groups per concept of the library the synthesised videos come from (as `pmc concepts
     /// learn --groups`).
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=16))]
+    #[arg(long, default_value_t = pmc_concepts::library::DEFAULT_GROUPS as u16, value_parser = clap::value_parser!(u16).range(1..=16))]
     pub synthetic_groups: u16,
+    /// Start poses the library of the synthesised videos stores (as `pmc concepts learn
+    /// --start-poses`).
+    #[arg(long, default_value_t = pmc_concepts::library::DEFAULT_START_POSES)]
+    pub synthetic_start_poses: pmc_concepts::StartPoses,
     /// Print one line per epoch to stderr.
     #[arg(long)]
     pub verbose: bool,
@@ -138,7 +142,7 @@ impl RecipeOpts {
             (None, None) => DEFAULT_SYNTHETIC,
         };
         let val = if videos > 0 { self.synthetic_val } else { 0 };
-        Ok((pmc_concepts::augment::SyntheticOptions { videos: videos + val, seed, start: self.synthetic_start, groups: self.synthetic_groups as usize, ..Default::default() }, val))
+        Ok((pmc_concepts::augment::SyntheticOptions { videos: videos + val, seed, start: self.synthetic_start, groups: self.synthetic_groups as usize, start_poses: self.synthetic_start_poses, ..Default::default() }, val))
     }
 }
 
