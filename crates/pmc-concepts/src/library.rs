@@ -621,6 +621,7 @@ impl ConceptLibrary {
             };
             rep.length = l_star;
             let all_starts: Vec<Vec<f64>> = d.iter().map(|o| start_of(o)).collect();
+            // Which occurrence each of those poses is (for `StartPoses::Nearest`).
             let all_keys: Vec<(&str, (usize, usize))> = d.iter().map(|o| (o.source.as_str(), o.frames)).collect();
             let d1: Vec<&Occurrence> = d.into_iter().filter(|o| o.primitives.len() == l_star).collect();
             rep.after_length = d1.len();
@@ -708,24 +709,23 @@ impl ConceptLibrary {
                 modes.push(m);
             }
             if params.start_poses == StartPoses::Nearest {
-                let in_group = |key: &(&str, (usize, usize))| {
-                    kept.iter().chain(extra_groups.iter().flatten().copied()).any(|o| (o.source.as_str(), o.frames) == *key)
-                };
+                let grouped: std::collections::HashSet<(&str, (usize, usize))> =
+                    kept.iter().chain(extra_groups.iter().flatten().copied()).map(|o| (o.source.as_str(), o.frames)).collect();
                 for (start, key) in all_starts.iter().zip(&all_keys) {
-                    if in_group(key) {
+                    if grouped.contains(key) {
                         continue;
                     }
+                    // The group with the nearest mean start pose (the first of equals).
                     let sq = |g: &Gaussian| g.mean.iter().zip(start).map(|(a, b)| (a - b) * (a - b)).sum::<f64>();
-                    let mut best = (sq(&first.start_pose), None);
-                    for (i, m) in modes.iter().enumerate() {
-                        let d2 = sq(&m.start_pose);
-                        if d2 < best.0 {
-                            best = (d2, Some(i));
-                        }
-                    }
-                    match best.1 {
-                        None => first.start_poses.push(start.clone()),
-                        Some(i) => modes[i].start_poses.push(start.clone()),
+                    let nearest = std::iter::once(&first.start_pose)
+                        .chain(modes.iter().map(|m| &m.start_pose))
+                        .map(sq)
+                        .enumerate()
+                        .min_by(|a, b| a.1.total_cmp(&b.1))
+                        .map_or(0, |(g, _)| g);
+                    match nearest {
+                        0 => first.start_poses.push(start.clone()),
+                        g => modes[g - 1].start_poses.push(start.clone()),
                     }
                 }
             }

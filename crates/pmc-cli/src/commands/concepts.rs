@@ -121,8 +121,7 @@ fn learn(a: LearnArgs) -> Result<()> {
     let source = if a.from == "aligned" { OccurrenceSource::Aligned } else { OccurrenceSource::Annotated };
     let fallback = if a.fallback == "medoid" { Fallback::Medoid } else { Fallback::Nearest };
     let align = if a.align == "dtw" { Align::Dtw } else { Align::None };
-    let start_poses = a.start_poses;
-    let params = LearnParams { similarity_threshold: a.similarity, min_kept: a.min_kept, fallback, align, start_poses, groups: a.groups as usize };
+    let params = LearnParams { similarity_threshold: a.similarity, min_kept: a.min_kept, fallback, align, start_poses: a.start_poses, groups: a.groups as usize };
     let opts = LearnOptions { source, params, fps: a.fps, extract: model.config.extract_params()?, one_facing: !a.keep_facing };
     let name = a.dataset.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
     let how = match source {
