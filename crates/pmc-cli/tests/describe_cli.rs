@@ -117,3 +117,44 @@ fn train_adds_synthesised_videos_and_refuses_them_with_singles() {
     assert!(err.contains("--singles-per-concept"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn train_committee_describes_by_the_medoid_and_single_uses_its_first_model() {
+    let dir = std::env::temp_dir().join(format!("pmc_train_committee_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let ds = dir.join("sim");
+    let d = ds.to_string_lossy().to_string();
+    let path = |n: &str| dir.join(n).to_string_lossy().to_string();
+    let out = pmc(&["simulate", "-o", &d, "--sequences", "6", "--exercises", "squat,jump_jack", "--multi-fraction", "0", "--seed", "3"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let train = |m: &str, n: &str| {
+        let out = pmc(&["train", &d, "-o", m, "--synthetic", "0", "--epochs", "2", "--hidden", "8", "--no-augment", "--seed", "4", "--committee", n]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout).to_string()
+    };
+    let text = train(&path("com"), "3");
+    assert!(text.contains("a committee of 3 models"), "{text}");
+    train(&path("one"), "1");
+    let cfg: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("com/config.json")).unwrap()).unwrap();
+    assert_eq!(cfg["voters"].as_array().map(|v| v.len()), Some(2), "two further voters");
+    assert_eq!(cfg["notes"]["committee"], 3);
+    let one: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("one/config.json")).unwrap()).unwrap();
+    assert!(one.get("voters").is_none());
+    let describe = |m: &str, extra: &[&str]| {
+        let mut args = vec!["describe", d.as_str(), "--model", m, "--json"];
+        args.extend_from_slice(extra);
+        let out = pmc(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout).to_string()
+    };
+    // --single describes with the committee's first model: exactly the one-model recipe's.
+    assert_eq!(describe(&path("com"), &["--single"]), describe(&path("one"), &[]));
+    // The committee's output is one valid description per sequence.
+    let com = describe(&path("com"), &[]);
+    assert_eq!(com.lines().count(), 6);
+    for l in com.lines() {
+        let v: serde_json::Value = serde_json::from_str(l).unwrap();
+        assert!(v["program"].is_array());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

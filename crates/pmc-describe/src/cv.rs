@@ -286,6 +286,10 @@ pub fn cross_validate(
             train_s.push(serde_json::json!({"variant": name, "fold": fold, "seconds": rep.seconds, "rounds": rep.rounds, "best_epochs": rep.best_epochs}));
             log(&format!("fold {fold} {name}: trained in {:.1} s, rounds {:?}, best epochs {:?}", rep.seconds, rep.rounds, rep.best_epochs));
             eval_model(&model, &held, &mixes, accs.entry(name.to_string()).or_default(), Some(&RefineParams::default()))?;
+            if vi == 0 && model.num_voters() > 1 {
+                // A committee's first member alone (the model `committee = 1` would train).
+                eval_model(&model.without_voters()?, &held, &mixes, accs.entry("model_single".to_string()).or_default(), Some(&RefineParams::default()))?;
+            }
             if vi == 0 {
                 // The network's own counts, without the refinement (for the report).
                 let ctc = accs.entry("model_ctc_only".to_string()).or_default();
@@ -356,7 +360,7 @@ pub fn cross_validate(
 pub fn table(report: &serde_json::Value) -> String {
     let mut s = String::new();
     s += &format!("{:<14} {:>6} {:>6} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}\n", "variant", "MAE", "OBO", "ExAcc", "SeqAcc", "NormED", "mAP.3", "mAP.5", "mAP.7");
-    let fixed = ["model", "model_no_phase", "model_phase_all", "phase_only", "model_ctc_only", "raw_frames", "periodicity"];
+    let fixed = ["model", "model_single", "model_no_phase", "model_phase_all", "phase_only", "model_ctc_only", "raw_frames", "periodicity"];
     let mut names: Vec<&str> = fixed.to_vec();
     if let Some(o) = report.as_object() {
         names.extend(o.iter().filter(|(k, v)| !fixed.contains(&k.as_str()) && v.get("overall").is_some()).map(|(k, _)| k.as_str()));

@@ -61,6 +61,12 @@ pub struct ModelConfig {
     /// its tensors are saved with the prefix `phase.`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub phase: Option<crate::phase::PhaseConfig>,
+    /// A committee's further voters (see [`Model::committee`]): each a complete single model
+    /// (network, feature normalisation, phase counter) of the same concepts and extraction,
+    /// trained with its own seed and early-stopping split. Voter k's tensors (k = 1, 2, ...) are
+    /// saved with the prefix `voter{k}.`. Empty for a single model (and absent from its file).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub voters: Vec<ModelConfig>,
 }
 
 fn one() -> usize {
@@ -82,6 +88,7 @@ impl ModelConfig {
             notes: BTreeMap::new(),
             members: 1,
             phase: None,
+            voters: Vec::new(),
         }
     }
 
@@ -188,6 +195,8 @@ pub struct Model {
     extra: Vec<Model>,
     /// The learnt phase counter (present exactly when `config.phase` is).
     phase: Option<crate::phase::PhaseCounter>,
+    /// A committee's further voters (present exactly as `config.voters`).
+    voters: Vec<Model>,
 }
 
 impl Model {
@@ -247,7 +256,7 @@ impl Model {
             let t = Tensor::from_vec(data, shape.as_slice(), &device).map_err(me)?;
             params.insert(name, Var::from_tensor(&t).map_err(me)?);
         }
-        Ok(Model { config, params, device, extra: Vec::new(), phase: None })
+        Ok(Model { config, params, device, extra: Vec::new(), phase: None, voters: Vec::new() })
     }
 
     /// An ensemble of trained networks of one config (concepts, features, normalisation and
@@ -290,23 +299,99 @@ impl Model {
     pub fn from_bytes(config_json: &str, weights: &[u8]) -> Result<Model, DescribeError> {
         let config: ModelConfig =
             serde_json::from_str(config_json).map_err(|e| DescribeError::Model(format!("config.json: {e}")))?;
-        config.validate()?;
         let device = Device::Cpu;
         let tensors = candle_core::safetensors::load_buffer(weights, &device)
             .map_err(|e| DescribeError::Model(format!("weights: {e}")))?;
+        Self::from_tensor_map(config, &tensors)
+    }
+
+    /// A model (and its voters) from its config and a map of its tensors.
+    fn from_tensor_map(mut config: ModelConfig, tensors: &std::collections::HashMap<String, Tensor>) -> Result<Model, DescribeError> {
+        config.validate()?;
+        let device = Device::Cpu;
         let mut single = config.clone();
         single.members = 1;
+        single.voters.clear();
         let mut extra = Vec::new();
         for i in 1..config.members {
-            let params = Self::params_from(&single, &tensors, &format!("member{i}."))?;
-            extra.push(Model { config: single.clone(), params, device: device.clone(), extra: Vec::new(), phase: None });
+            let params = Self::params_from(&single, tensors, &format!("member{i}."))?;
+            extra.push(Model { config: single.clone(), params, device: device.clone(), extra: Vec::new(), phase: None, voters: Vec::new() });
         }
-        let params = Self::params_from(&config, &tensors, "")?;
+        let params = Self::params_from(&config, tensors, "")?;
         let phase = match &config.phase {
-            Some(pc) => Some(crate::phase::PhaseCounter::from_tensors(pc.clone(), crate::features::J, &tensors)?),
+            Some(pc) => Some(crate::phase::PhaseCounter::from_tensors(pc.clone(), crate::features::J, tensors)?),
             None => None,
         };
-        Ok(Model { config, params, device, extra, phase })
+        let mut voters = Vec::with_capacity(config.voters.len());
+        for (k, vc) in std::mem::take(&mut config.voters).into_iter().enumerate() {
+            if !vc.voters.is_empty() {
+                return Err(DescribeError::Model(format!("config.json: voter {} has voters of its own", k + 1)));
+            }
+            let prefix = format!("voter{}.", k + 1);
+            let sub: std::collections::HashMap<String, Tensor> =
+                tensors.iter().filter_map(|(n, t)| n.strip_prefix(&prefix).map(|r| (r.to_string(), t.clone()))).collect();
+            let v = Self::from_tensor_map(vc, &sub).map_err(|e| DescribeError::Model(format!("voter {}: {e}", k + 1)))?;
+            voters.push(v);
+        }
+        let model = Model { config, params, device, extra, phase, voters: Vec::new() };
+        model.with_voters(voters)
+    }
+
+    /// A committee: `first` and the `rest` each describe a sequence and the description with
+    /// the smallest summed token edit distance to the others is taken (the medoid; ties go to the
+    /// earliest member), see [`crate::refine::describe_refined`]. The members must be single
+    /// models (no voters of their own) of the same concepts, input kind and extraction; each
+    /// keeps its own network, feature normalisation and phase counter. No `rest`: `first` as it is.
+    pub fn committee(first: Model, rest: Vec<Model>) -> Result<Model, DescribeError> {
+        if !first.voters.is_empty() {
+            return Err(DescribeError::Model("committee members must not have voters of their own".into()));
+        }
+        first.with_voters(rest)
+    }
+
+    fn with_voters(mut self, voters: Vec<Model>) -> Result<Model, DescribeError> {
+        for v in &voters {
+            if !v.voters.is_empty()
+                || v.config.concepts != self.config.concepts
+                || v.config.input != self.config.input
+                || v.config.extract != self.config.extract
+            {
+                return Err(DescribeError::Model(
+                    "committee voters must be single models with the same concepts, input and extraction".into(),
+                ));
+            }
+        }
+        let mut cfgs: Vec<ModelConfig> = voters.iter().map(|v| v.config.clone()).collect();
+        for c in &mut cfgs {
+            c.notes.clear();
+        }
+        self.config.voters = cfgs;
+        self.voters = voters;
+        Ok(self)
+    }
+
+    /// The committee's first member alone (a detached copy without the voters).
+    pub fn without_voters(&self) -> Result<Model, DescribeError> {
+        let mut m = Model { voters: Vec::new(), ..self.snapshot_single()? };
+        m.config.voters.clear();
+        Ok(m)
+    }
+
+    fn snapshot_single(&self) -> Result<Model, DescribeError> {
+        let params = detached_copy(&self.params)?;
+        let extra = self.extra.iter().map(|m| m.snapshot()).collect::<Result<Vec<_>, _>>()?;
+        let phase = self.phase.as_ref().map(|p| p.snapshot()).transpose()?;
+        Ok(Model { config: self.config.clone(), params, device: self.device.clone(), extra, phase, voters: Vec::new() })
+    }
+
+    /// A committee's further voters (empty for a single model).
+    pub fn voters(&self) -> &[Model] {
+        &self.voters
+    }
+
+    /// Number of committee members (1 for a single model).
+    pub fn num_voters(&self) -> usize {
+        1 + self.voters.len()
     }
 
     /// The tensors `prefix + name` of one network, shapes and values checked.
@@ -336,6 +421,19 @@ impl Model {
     pub fn save_dir(&self, dir: &std::path::Path) -> Result<(), DescribeError> {
         let io = |e: std::io::Error| DescribeError::Model(format!("{}: {e}", dir.display()));
         std::fs::create_dir_all(dir).map_err(io)?;
+        let map = self.tensor_map();
+        let tmp = dir.join("model.safetensors.tmp");
+        candle_core::safetensors::save(&map, &tmp).map_err(me)?;
+        std::fs::rename(&tmp, dir.join("model.safetensors")).map_err(io)?;
+        let tmp = dir.join("config.json.tmp");
+        std::fs::write(&tmp, self.config_json()?).map_err(io)?;
+        std::fs::rename(&tmp, dir.join("config.json")).map_err(io)?;
+        Ok(())
+    }
+
+    /// Every tensor to save: the network, ensemble members (`member{i}.`), the phase counter
+    /// (`phase.`) and each committee voter's own (`voter{k}.`).
+    fn tensor_map(&self) -> std::collections::HashMap<String, Tensor> {
         let mut map: std::collections::HashMap<String, Tensor> =
             self.params.iter().map(|(k, v)| (k.clone(), v.as_tensor().clone())).collect();
         for (i, m) in self.extra.iter().enumerate() {
@@ -344,13 +442,10 @@ impl Model {
         if let Some(ph) = &self.phase {
             map.extend(ph.tensors());
         }
-        let tmp = dir.join("model.safetensors.tmp");
-        candle_core::safetensors::save(&map, &tmp).map_err(me)?;
-        std::fs::rename(&tmp, dir.join("model.safetensors")).map_err(io)?;
-        let tmp = dir.join("config.json.tmp");
-        std::fs::write(&tmp, self.config_json()?).map_err(io)?;
-        std::fs::rename(&tmp, dir.join("config.json")).map_err(io)?;
-        Ok(())
+        for (k, v) in self.voters.iter().enumerate() {
+            map.extend(v.tensor_map().into_iter().map(|(n, t)| (format!("voter{}.{n}", k + 1), t)));
+        }
+        map
     }
 
     pub fn config_json(&self) -> Result<String, DescribeError> {
@@ -375,7 +470,8 @@ impl Model {
         let params = detached_copy(&self.params)?;
         let extra = self.extra.iter().map(|m| m.snapshot()).collect::<Result<Vec<_>, _>>()?;
         let phase = self.phase.as_ref().map(|p| p.snapshot()).transpose()?;
-        Ok(Model { config: self.config.clone(), params, device: self.device.clone(), extra, phase })
+        let voters = self.voters.iter().map(|m| m.snapshot()).collect::<Result<Vec<_>, _>>()?;
+        Ok(Model { config: self.config.clone(), params, device: self.device.clone(), extra, phase, voters })
     }
 
     fn p(&self, n: &str) -> &Tensor {

@@ -274,6 +274,12 @@ pub struct RecipeParams {
     /// the 5-fold CV, 3 members lowered the mean MAE (0.460 -> 0.420) but also OBO (0.333 ->
     /// 0.283) and mAP, at three times the training and network time.
     pub ensemble: usize,
+    /// Members of a trained committee (>= 1; see [`Model::committee`]): complete models (network,
+    /// feature normalisation, phase counter) trained by this recipe with seeds `seed`, `seed` +
+    /// D, `seed` + 2D, ... (D a fixed odd constant), so each has its own early-stopping split,
+    /// initialisation and example draws; at describe time each describes the sequence and the
+    /// medoid description is kept. Member 0 is exactly the model `committee = 1` trains.
+    pub committee: usize,
     /// The learnt phase counter ([`crate::phase`]), trained on every training video's annotated
     /// repetitions after the network (its seed is offset by `seed`); None: no phase counter.
     /// Only with full annotations: with `singles_per_concept` the unannotated repetitions would
@@ -304,6 +310,7 @@ impl Default for RecipeParams {
             train: TrainParams::default(),
             seed: 0,
             ensemble: 1,
+            committee: 1,
             phase: Some(crate::phase::PhaseConfig::default()),
             train_only: 0,
             val_extra: 0,
@@ -331,6 +338,9 @@ pub struct RecipeReport {
     pub phase_seconds: f64,
 }
 
+/// Seed step between committee members ([`RecipeParams::committee`]).
+pub const COMMITTEE_SEED_STEP: u64 = 0x9E37_79B9_7F4A_7C15;
+
 /// Trains a model on prepared, labelled videos with the recipe. `cache`: the output of
 /// [`build_cache`] for these videos with `p.input`, `p.extract`, `p.augment` (built here if None).
 pub fn train_recipe(
@@ -340,6 +350,27 @@ pub fn train_recipe(
     p: &RecipeParams,
     progress: &mut dyn FnMut(&str, &EpochLog),
 ) -> Result<(Model, RecipeReport), DescribeError> {
+    if p.committee > 1 {
+        let start = std::time::Instant::now();
+        let mut models = Vec::with_capacity(p.committee);
+        let mut report = RecipeReport::default();
+        for k in 0..p.committee as u64 {
+            let pk = RecipeParams { committee: 1, seed: p.seed.wrapping_add(k.wrapping_mul(COMMITTEE_SEED_STEP)), ..p.clone() };
+            let (m, r) = train_recipe(videos, cache, concepts, &pk, &mut |tag, l| progress(&format!("voter {k} {tag}"), l))?;
+            if k == 0 {
+                report = r;
+            } else {
+                report.rounds.extend(r.rounds);
+                report.best_epochs.extend(r.best_epochs);
+                report.cache_seconds += r.cache_seconds;
+                report.phase_seconds += r.phase_seconds;
+            }
+            models.push(m);
+        }
+        let first = models.remove(0);
+        report.seconds = start.elapsed().as_secs_f64();
+        return Ok((Model::committee(first, models)?, report));
+    }
     let start = std::time::Instant::now();
     if videos.len() < p.train_only + 2 {
         return Err(DescribeError::Input("need at least 2 labelled real videos to train".into()));

@@ -144,17 +144,27 @@ pub(crate) fn smooth_signal(frames: &[f32], d: usize, sigma: f64) -> Vec<f64> {
     let r = (3.0 * sigma).ceil().max(1.0) as usize;
     let w: Vec<f64> = (0..=2 * r).map(|k| (-((k as f64 - r as f64).powi(2)) / (2.0 * sigma * sigma).max(1e-9)).exp()).collect();
     let mut x = vec![0.0f64; t * d];
+    // Per output frame: the kernel weights of the frames inside the sequence, summed in window
+    // order, and per coordinate the weighted sum in the same order (the coordinates in the inner
+    // loop, so it vectorises; every sum adds the same terms in the same order as a per-coordinate
+    // loop would).
+    let mut acc = vec![0.0f64; d];
     for i in 0..t {
-        for k in 0..d {
-            let (mut s, mut ws) = (0.0, 0.0);
-            for (o, &wk) in w.iter().enumerate() {
-                let j = i as i64 + o as i64 - r as i64;
-                if j >= 0 && (j as usize) < t {
-                    s += wk * frames[j as usize * d + k] as f64;
-                    ws += wk;
-                }
+        acc.iter_mut().for_each(|a| *a = 0.0);
+        let mut ws = 0.0;
+        for (o, &wk) in w.iter().enumerate() {
+            let j = i as i64 + o as i64 - r as i64;
+            if j < 0 || j as usize >= t {
+                continue;
             }
-            x[i * d + k] = s / ws;
+            let row = &frames[j as usize * d..(j as usize + 1) * d];
+            for (a, &f) in acc.iter_mut().zip(row) {
+                *a += wk * f as f64;
+            }
+            ws += wk;
+        }
+        for (o, a) in x[i * d..(i + 1) * d].iter_mut().zip(&acc) {
+            *o = a / ws;
         }
     }
     x
@@ -360,11 +370,42 @@ pub fn describe_refined(
     beam: usize,
     refine: Option<&RefineParams>,
 ) -> Result<Description, DescribeError> {
+    if model.voters().is_empty() {
+        return describe_refined_single(model, units, seq, name, beam, refine);
+    }
+    // A committee: every member describes the same units; the medoid description is kept.
+    let mut all = Vec::with_capacity(model.num_voters());
+    all.push(describe_refined_single(model, units, seq, name, beam, refine)?);
+    for v in model.voters() {
+        all.push(describe_refined_single(v, units, seq, name, beam, refine)?);
+    }
+    let k = medoid(&all.iter().map(|d| d.tokens()).collect::<Vec<_>>());
+    Ok(all.swap_remove(k))
+}
+
+/// [`describe_refined`] with `model`'s own network and phase counter only (a committee's first
+/// member; its voters are ignored).
+pub fn describe_refined_single(
+    model: &Model,
+    units: &[crate::features::Unit],
+    seq: &Sequence,
+    name: &str,
+    beam: usize,
+    refine: Option<&RefineParams>,
+) -> Result<Description, DescribeError> {
     let d = crate::pipeline::describe_units(model, units, name, seq.num_frames(), beam)?;
     match refine {
         Some(p) => refine_counts(model, units, seq, d, p),
         None => Ok(d),
     }
+}
+
+/// The index of the medoid of token sequences: the one with the smallest summed edit distance
+/// to all the others (ties: the earliest). For one-concept descriptions of one exercise this is
+/// the median count; a concept most members agree on wins over a count. 0 for an empty slice.
+pub fn medoid<T: PartialEq>(seqs: &[Vec<T>]) -> usize {
+    let cost = |i: usize| -> usize { seqs.iter().map(|b| crate::metrics::edit_distance(&seqs[i], b)).sum() };
+    (0..seqs.len()).min_by_key(|&i| (cost(i), i)).unwrap_or(0)
 }
 
 /// Applies the refinement to a CTC description of `seq` (the prepared sequence the units came

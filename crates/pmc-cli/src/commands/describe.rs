@@ -37,6 +37,10 @@ pub struct Args {
     /// `phase`).
     #[arg(long)]
     pub no_phase: bool,
+    /// With a committee model (`pmc train --committee N`): describe with its first model only,
+    /// N times faster, instead of keeping the medoid of every member's description.
+    #[arg(long)]
+    pub single: bool,
     /// Video input: only look inside this pixel rectangle x,y,w,h.
     #[arg(long, value_parser = super::pose::parse_roi, help_heading = "Video input")]
     pub roi: Option<pmc_pose::Roi>,
@@ -81,7 +85,10 @@ pub fn describe_sequence(model: &Model, s: &Sequence, beam: usize, refine: Optio
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let model = load_model(&a.model)?;
+    let mut model = load_model(&a.model)?;
+    if a.single {
+        model = model.without_voters()?;
+    }
     let ds = if a.format == Format::Auto && pmc_pose::is_video_path(&a.input) {
         let opts = pmc_pose::PoseOptions {
             model: a.pose_model,
@@ -150,6 +157,7 @@ pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) ->
     pmc_io::write_npy(&seq, &path)?;
     let mut best = (f64::INFINITY, 0.0, 0.0, 0.0, 0.0);
     let mut last = None;
+    let mut last_voters = 1;
     for _ in 0..repeat.max(1) {
         let t0 = Instant::now();
         let m = load_model(&model)?;
@@ -169,6 +177,7 @@ pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) ->
             best = (total, (t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64(), (t4 - t3).as_secs_f64());
         }
         last = Some((d, units.len()));
+        last_voters = m.num_voters();
     }
     let _ = std::fs::remove_file(&path);
     let (d, k) = last.context("no run")?;
@@ -177,7 +186,11 @@ pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) ->
     println!("  model load  {:.1} ms", best.1 * 1e3);
     println!("  read+prep   {:.1} ms  (NPY file, common preprocessing)", best.2 * 1e3);
     println!("  primitives  {:.1} ms  ({k} units)", best.3 * 1e3);
-    println!("  net+decode+align+refine {:.1} ms  (phase step forced on every block)", best.4 * 1e3);
+    let members = match last_voters {
+        1 => String::new(),
+        n => format!(", {n} committee models"),
+    };
+    println!("  net+decode+align+refine {:.1} ms  (phase step forced on every block{members})", best.4 * 1e3);
     println!("  program     {}", d.program_text(seq.fps));
     Ok(())
 }

@@ -85,6 +85,14 @@ pub struct RecipeOpts {
     /// the CV MAE a little but also OBO; see crates/pmc-describe/README.md).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=16))]
     pub ensemble: u16,
+    /// Models in the trained committee: complete models (network, feature normalisation, phase
+    /// counter) trained by the same recipe with seeds --seed, --seed + D, ... (D fixed), each
+    /// with its own early-stopping split, initialisation and draws. `pmc describe` lets each
+    /// describe the sequence and keeps the medoid description (the one with the smallest summed
+    /// token edit distance to the others: the median count, the majority exercise). 1 = a
+    /// single model. Training and description take N times as long.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=16))]
+    pub committee: u16,
     /// Also train on this many synthesised videos: random programs (1-3 blocks of 1-8
     /// repetitions, cov_f log-uniform in [0.01, 1]) synthesised from a concept library learnt on
     /// the training videos' annotated repetitions, padded with real unlabelled lead-in / lead-out
@@ -204,6 +212,7 @@ impl RecipeOpts {
             },
             seed: self.seed,
             ensemble: self.ensemble as usize,
+            committee: self.committee as usize,
             ..RecipeParams::default()
         }
     }
@@ -274,10 +283,17 @@ pub fn run(a: Args) -> Result<()> {
         model.config.notes.insert("synthetic_early_stopping_videos".into(), serde_json::json!(rep.extra_val_videos));
     }
     model.config.notes.insert("seed".into(), serde_json::json!(a.opts.seed));
+    if model.num_voters() > 1 {
+        model.config.notes.insert("committee".into(), serde_json::json!(model.num_voters()));
+    }
     model.config.notes.insert("report".into(), serde_json::to_value(&rep)?);
     model.save_dir(&a.output)?;
+    let committee = match model.num_voters() {
+        1 => String::new(),
+        n => format!("a committee of {n} models (the figures are its first model's), "),
+    };
     println!(
-        "trained on {} videos ({} for validation) and {} synthesised videos ({} more for validation), {} single repetitions, rounds {:?}, {:.1} s -> {}",
+        "trained {committee}on {} videos ({} for validation) and {} synthesised videos ({} more for validation), {} single repetitions, rounds {:?}, {:.1} s -> {}",
         rep.train_videos,
         rep.val_videos,
         rep.extra_videos,
