@@ -67,29 +67,34 @@ pub fn periodicity_period(x: &[f64], d: usize, min_lag: usize) -> Option<(usize,
     }
     let t = x.len() / d;
     let max_lag = t / 2;
-    // Eight interleaved partial sums per quantity (so the loop vectorises), added up in a fixed
-    // order: deterministic, and equal to the plain running sums up to rounding.
+    // The energies of the overlapping parts come from prefix sums of the per-frame energies; the
+    // cross products from eight interleaved partial sums (so the loop vectorises), added up in a
+    // fixed order: deterministic, and equal to plain running sums up to rounding.
     const L: usize = 8;
+    let mut prefix = Vec::with_capacity(t + 1);
+    prefix.push(0.0f64);
+    for f in x.chunks_exact(d) {
+        let e: f64 = f.iter().map(|v| v * v).sum();
+        prefix.push(prefix[prefix.len() - 1] + e);
+    }
     let ac = |lag: usize| -> f64 {
         let n = (t - lag) * d;
         let (a, b) = (&x[..n], &x[lag * d..lag * d + n]);
-        let (mut s, mut e1, mut e2) = ([0.0f64; L], [0.0f64; L], [0.0f64; L]);
+        let mut s = [0.0f64; L];
         let (ca, cb) = (a.chunks_exact(L), b.chunks_exact(L));
         let (ra, rb) = (ca.remainder(), cb.remainder());
         for (p, q) in ca.zip(cb) {
+            let (p, q): (&[f64; L], &[f64; L]) = (p.try_into().expect("chunk of L"), q.try_into().expect("chunk of L"));
             for k in 0..L {
                 s[k] += p[k] * q[k];
-                e1[k] += p[k] * p[k];
-                e2[k] += q[k] * q[k];
             }
         }
         for (k, (p, q)) in ra.iter().zip(rb).enumerate() {
             s[k] += p * q;
-            e1[k] += p * p;
-            e2[k] += q * q;
         }
-        let sum = |v: [f64; L]| v.iter().sum::<f64>();
-        sum(s) / (sum(e1) * sum(e2)).sqrt().max(1e-12)
+        let e1 = prefix[t - lag];
+        let e2 = prefix[t] - prefix[lag];
+        s.iter().sum::<f64>() / (e1 * e2).sqrt().max(1e-12)
     };
     let vals: Vec<f64> = (0..=max_lag).map(ac).collect();
     let z = (1..vals.len()).find(|&l| vals[l] < 0.0)?;
