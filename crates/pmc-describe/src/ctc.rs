@@ -180,41 +180,74 @@ pub fn greedy_decode(logits: &[f32], t: usize, v: usize) -> Result<Vec<usize>, D
 /// Prefix beam search for the most probable label sequence (summing over alignments), keeping
 /// `beam` prefixes per position. Returns the best labels and their log-probability.
 pub fn beam_decode(logits: &[f32], t: usize, v: usize, beam: usize) -> Result<(Vec<usize>, f64), DescribeError> {
-    use std::collections::HashMap;
     check_lattice(logits, t, v)?;
     let beam = beam.max(1);
     let lp = log_softmax(logits, t, v);
     let ninf = f64::NEG_INFINITY;
-    // prefix -> (log p ending in blank, log p ending in last label)
+    const NONE: usize = usize::MAX;
+    // The beams: (prefix, log p ending in blank, log p ending in last label).
     let mut beams: Vec<(Vec<usize>, f64, f64)> = vec![(Vec::new(), 0.0, ninf)];
     for r in 0..t {
         let row = &lp[r * v..(r + 1) * v];
-        let mut next: HashMap<Vec<usize>, (f64, f64)> = HashMap::new();
-        for (prefix, pb, pnb) in &beams {
-            let total = log_add(*pb, *pnb);
-            // Blank: prefix unchanged, now ends in blank.
-            let e = next.entry(prefix.clone()).or_insert((ninf, ninf));
-            e.0 = log_add(e.0, total + row[BLANK]);
-            let last = prefix.last().copied();
-            for k in 1..v {
-                if Some(k) == last {
-                    // Repeat without blank: stays the same prefix.
-                    let e = next.entry(prefix.clone()).or_insert((ninf, ninf));
-                    e.1 = log_add(e.1, pnb + row[k]);
-                    // Repeat after a blank: extends the prefix.
-                    let mut ext = prefix.clone();
-                    ext.push(k);
-                    let e = next.entry(ext).or_insert((ninf, ninf));
-                    e.1 = log_add(e.1, pb + row[k]);
-                } else {
-                    let mut ext = prefix.clone();
-                    ext.push(k);
-                    let e = next.entry(ext).or_insert((ninf, ninf));
-                    e.1 = log_add(e.1, total + row[k]);
+        let nb = beams.len();
+        // Candidate prefixes of this step, each the prefix of a beam (`None`) or a beam's prefix
+        // extended by a label. An extension that equals another beam's prefix is that beam's own
+        // candidate: `grown[j * v + k]` is the beam whose prefix is beam j's plus k.
+        let mut grown = vec![NONE; nb * v];
+        for (i, (p, _, _)) in beams.iter().enumerate() {
+            if let Some((&k, head)) = p.split_last() {
+                if let Some(j) = beams.iter().position(|(q, _, _)| q.as_slice() == head) {
+                    grown[j * v + k] = i;
                 }
             }
         }
-        let mut all: Vec<(Vec<usize>, f64, f64)> = next.into_iter().map(|(k, (b, nb))| (k, b, nb)).collect();
+        let mut cand: Vec<(usize, Option<usize>, f64, f64)> = Vec::with_capacity(nb * v);
+        let mut same_slot = vec![NONE; nb];
+        let mut ext_slot = vec![NONE; nb * v];
+        let mut slot_same = |i: usize, cand: &mut Vec<(usize, Option<usize>, f64, f64)>| -> usize {
+            if same_slot[i] == NONE {
+                same_slot[i] = cand.len();
+                cand.push((i, None, ninf, ninf));
+            }
+            same_slot[i]
+        };
+        // Contributions are added in the order of the beams, then of the labels (blank first),
+        // as a map from prefixes to probabilities filled in that order would add them.
+        for (j, (prefix, pb, pnb)) in beams.iter().enumerate() {
+            let total = log_add(*pb, *pnb);
+            // Blank: prefix unchanged, now ends in blank.
+            let e = slot_same(j, &mut cand);
+            cand[e].2 = log_add(cand[e].2, total + row[BLANK]);
+            let last = prefix.last().copied();
+            for k in 1..v {
+                let ext = if grown[j * v + k] != NONE {
+                    slot_same(grown[j * v + k], &mut cand)
+                } else {
+                    if ext_slot[j * v + k] == NONE {
+                        ext_slot[j * v + k] = cand.len();
+                        cand.push((j, Some(k), ninf, ninf));
+                    }
+                    ext_slot[j * v + k]
+                };
+                if Some(k) == last {
+                    // Repeat without blank: stays the same prefix.
+                    let e = slot_same(j, &mut cand);
+                    cand[e].3 = log_add(cand[e].3, pnb + row[k]);
+                    // Repeat after a blank: extends the prefix.
+                    cand[ext].3 = log_add(cand[ext].3, pb + row[k]);
+                } else {
+                    cand[ext].3 = log_add(cand[ext].3, total + row[k]);
+                }
+            }
+        }
+        let mut all: Vec<(Vec<usize>, f64, f64)> = cand
+            .into_iter()
+            .map(|(j, k, b, nb)| {
+                let mut p = beams[j].0.clone();
+                p.extend(k);
+                (p, b, nb)
+            })
+            .collect();
         // Deterministic order: by total probability, ties by the prefix itself.
         all.sort_by(|a, b| log_add(b.1, b.2).total_cmp(&log_add(a.1, a.2)).then_with(|| a.0.cmp(&b.0)));
         all.truncate(beam);
@@ -456,6 +489,56 @@ mod tests {
         let (best, lp) = beam_decode(&z, 2, 2, 4).unwrap();
         assert_eq!(best, vec![1]);
         assert!((lp.exp() - 0.64).abs() < 1e-6);
+    }
+
+    /// The prefix beam search written with a map from prefixes to probabilities, filled in beam
+    /// then label order: `beam_decode` must give exactly (bit for bit) the same at every width.
+    fn beam_with_map(logits: &[f32], t: usize, v: usize, beam: usize) -> (Vec<usize>, f64) {
+        let lp = log_softmax(logits, t, v);
+        let ninf = f64::NEG_INFINITY;
+        let mut beams: Vec<(Vec<usize>, f64, f64)> = vec![(Vec::new(), 0.0, ninf)];
+        for r in 0..t {
+            let row = &lp[r * v..(r + 1) * v];
+            let mut next: std::collections::HashMap<Vec<usize>, (f64, f64)> = std::collections::HashMap::new();
+            for (prefix, pb, pnb) in &beams {
+                let total = log_add(*pb, *pnb);
+                let e = next.entry(prefix.clone()).or_insert((ninf, ninf));
+                e.0 = log_add(e.0, total + row[BLANK]);
+                for k in 1..v {
+                    let mut ext = prefix.clone();
+                    ext.push(k);
+                    if Some(k) == prefix.last().copied() {
+                        let e = next.entry(prefix.clone()).or_insert((ninf, ninf));
+                        e.1 = log_add(e.1, pnb + row[k]);
+                        let e = next.entry(ext).or_insert((ninf, ninf));
+                        e.1 = log_add(e.1, pb + row[k]);
+                    } else {
+                        let e = next.entry(ext).or_insert((ninf, ninf));
+                        e.1 = log_add(e.1, total + row[k]);
+                    }
+                }
+            }
+            let mut all: Vec<(Vec<usize>, f64, f64)> = next.into_iter().map(|(k, (b, nb))| (k, b, nb)).collect();
+            all.sort_by(|a, b| log_add(b.1, b.2).total_cmp(&log_add(a.1, a.2)).then_with(|| a.0.cmp(&b.0)));
+            all.truncate(beam);
+            beams = all;
+        }
+        let (best, pb, pnb) = beams.into_iter().next().unwrap();
+        (best, log_add(pb, pnb))
+    }
+
+    #[test]
+    fn beam_equals_the_map_formulation_at_every_width() {
+        for seed in 0..30u64 {
+            let (t, v) = (20 + seed as usize, 2 + (seed as usize % 5));
+            let z = random_logits(t, v, 300 + seed);
+            for beam in [1, 2, 3, 8, 16] {
+                let (got, lp) = beam_decode(&z, t, v, beam).unwrap();
+                let (want, wl) = beam_with_map(&z, t, v, beam);
+                assert_eq!(got, want, "seed {seed} beam {beam}");
+                assert_eq!(lp.to_bits(), wl.to_bits(), "seed {seed} beam {beam}");
+            }
+        }
     }
 
     #[test]

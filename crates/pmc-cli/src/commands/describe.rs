@@ -179,7 +179,6 @@ pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) ->
         last = Some((d, units.len()));
         last_voters = m.num_voters();
     }
-    let _ = std::fs::remove_file(&path);
     let (d, k) = last.context("no run")?;
     println!("bench describe: {FRAMES} frames ({what}), one thread, best of {}", repeat.max(1));
     println!("  total       {:.1} ms  (target <= 50 ms)", best.0 * 1e3);
@@ -192,5 +191,22 @@ pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) ->
     };
     println!("  net+decode+align+refine {:.1} ms  (phase step forced on every block{members})", best.4 * 1e3);
     println!("  program     {}", d.program_text(seq.fps));
+    if last_voters > 1 {
+        // The same with the committee's first model alone (`pmc describe --single`).
+        let m = load_model(&model)?.without_voters()?;
+        let mut best1 = f64::INFINITY;
+        for _ in 0..repeat.max(1) {
+            let t0 = Instant::now();
+            let ds = pmc_io::read_input(&path, Format::Auto)?;
+            let s = &ds.items.first().context("benchmark file holds no sequence")?.sequence;
+            let prep = pmc_describe::features::prepare(s)?;
+            let units = units_for(&prep, &m.config)?;
+            let worst = RefineParams { phase_max_blocks: 0, ..RefineParams::default() };
+            describe_refined(&m, &units, &prep, "bench1800", 8, Some(&worst))?;
+            best1 = best1.min(t0.elapsed().as_secs_f64());
+        }
+        println!("  --single    {:.1} ms  (the committee's first model alone, without model load)", best1 * 1e3);
+    }
+    let _ = std::fs::remove_file(&path);
     Ok(())
 }

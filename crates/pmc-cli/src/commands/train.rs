@@ -290,7 +290,7 @@ pub fn run(a: Args) -> Result<()> {
     model.save_dir(&a.output)?;
     let committee = match model.num_voters() {
         1 => String::new(),
-        n => format!("a committee of {n} models (the figures are its first model's), "),
+        n => format!("a committee of {n} models (the figures are its first model's) "),
     };
     println!(
         "trained {committee}on {} videos ({} for validation) and {} synthesised videos ({} more for validation), {} single repetitions, rounds {:?}, {:.1} s -> {}",
