@@ -240,18 +240,18 @@ pub fn beam_decode(logits: &[f32], t: usize, v: usize, beam: usize) -> Result<(V
                 }
             }
         }
-        let mut all: Vec<(Vec<usize>, f64, f64)> = cand
+        let mut all: Vec<(f64, Vec<usize>, f64, f64)> = cand
             .into_iter()
             .map(|(j, k, b, nb)| {
                 let mut p = beams[j].0.clone();
                 p.extend(k);
-                (p, b, nb)
+                (log_add(b, nb), p, b, nb)
             })
             .collect();
         // Deterministic order: by total probability, ties by the prefix itself.
-        all.sort_by(|a, b| log_add(b.1, b.2).total_cmp(&log_add(a.1, a.2)).then_with(|| a.0.cmp(&b.0)));
+        all.sort_by(|a, b| b.0.total_cmp(&a.0).then_with(|| a.1.cmp(&b.1)));
         all.truncate(beam);
-        beams = all;
+        beams = all.into_iter().map(|(_, p, b, nb)| (p, b, nb)).collect();
     }
     let (best, pb, pnb) = beams.into_iter().next().unwrap_or((Vec::new(), ninf, ninf));
     Ok((best, log_add(pb, pnb)))

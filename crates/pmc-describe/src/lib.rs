@@ -58,6 +58,55 @@ pub fn periodicity_count(frames: &[f32], d: usize, min_lag: usize) -> usize {
     }
 }
 
+/// Lanes of [`lane_dot`].
+const LANES: usize = 8;
+
+/// The dot product of two equally long slices as eight interleaved partial sums (element i goes
+/// to sum i mod 8), added up in lane order: the same operations in the same order on every
+/// machine, so one result whichever instruction set runs it.
+#[inline(always)]
+fn lane_dot_body(a: &[f64], b: &[f64]) -> f64 {
+    let mut s = [0.0f64; LANES];
+    let (ca, cb) = (a.chunks_exact(LANES), b.chunks_exact(LANES));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (p, q) in ca.zip(cb) {
+        let (p, q): (&[f64; LANES], &[f64; LANES]) = (p.try_into().expect("chunk of LANES"), q.try_into().expect("chunk of LANES"));
+        for k in 0..LANES {
+            s[k] += p[k] * q[k];
+        }
+    }
+    for (k, (p, q)) in ra.iter().zip(rb).enumerate() {
+        s[k] += p * q;
+    }
+    s.iter().sum()
+}
+
+/// Defines `$name`, which runs the `#[inline(always)]` function `$body` (same arguments and
+/// result) compiled for AVX2 where the CPU has it, else as built: its loops then use wider
+/// registers. Rust never fuses a multiply and an add, so the result is bit-identical either way.
+macro_rules! avx2_dispatch {
+    ($(#[$m:meta])* $vis:vis fn $name:ident / $avx:ident = $body:ident ($($a:ident: $t:ty),*) -> $r:ty) => {
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = "avx2")]
+        fn $avx($($a: $t),*) -> $r {
+            $body($($a),*)
+        }
+        $(#[$m])*
+        $vis fn $name($($a: $t),*) -> $r {
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of
+                // the target feature.
+                return unsafe { $avx($($a),*) };
+            }
+            $body($($a),*)
+        }
+    };
+}
+pub(crate) use avx2_dispatch;
+
+avx2_dispatch!(fn lane_dot / lane_dot_avx2 = lane_dot_body(a: &[f64], b: &[f64]) -> f64);
+
 /// Period (frames) of a smoothed, centred T x D signal and its normalised autocorrelation there,
 /// by the rule of [`periodicity_count`]; `None` when the autocorrelation never drops below zero
 /// or has no local maximum after it does.
@@ -67,10 +116,9 @@ pub fn periodicity_period(x: &[f64], d: usize, min_lag: usize) -> Option<(usize,
     }
     let t = x.len() / d;
     let max_lag = t / 2;
-    // The energies of the overlapping parts come from prefix sums of the per-frame energies; the
-    // cross products from eight interleaved partial sums (so the loop vectorises), added up in a
-    // fixed order: deterministic, and equal to plain running sums up to rounding.
-    const L: usize = 8;
+    // The energies of the overlapping parts come from prefix sums of the per-frame energies, the
+    // cross products from [`lane_dot`]: deterministic, and equal to plain running sums up to
+    // rounding.
     let mut prefix = Vec::with_capacity(t + 1);
     prefix.push(0.0f64);
     for f in x.chunks_exact(d) {
@@ -79,22 +127,10 @@ pub fn periodicity_period(x: &[f64], d: usize, min_lag: usize) -> Option<(usize,
     }
     let ac = |lag: usize| -> f64 {
         let n = (t - lag) * d;
-        let (a, b) = (&x[..n], &x[lag * d..lag * d + n]);
-        let mut s = [0.0f64; L];
-        let (ca, cb) = (a.chunks_exact(L), b.chunks_exact(L));
-        let (ra, rb) = (ca.remainder(), cb.remainder());
-        for (p, q) in ca.zip(cb) {
-            let (p, q): (&[f64; L], &[f64; L]) = (p.try_into().expect("chunk of L"), q.try_into().expect("chunk of L"));
-            for k in 0..L {
-                s[k] += p[k] * q[k];
-            }
-        }
-        for (k, (p, q)) in ra.iter().zip(rb).enumerate() {
-            s[k] += p * q;
-        }
+        let s = lane_dot(&x[..n], &x[lag * d..lag * d + n]);
         let e1 = prefix[t - lag];
         let e2 = prefix[t] - prefix[lag];
-        s.iter().sum::<f64>() / (e1 * e2).sqrt().max(1e-12)
+        s / (e1 * e2).sqrt().max(1e-12)
     };
     let vals: Vec<f64> = (0..=max_lag).map(ac).collect();
     let z = (1..vals.len()).find(|&l| vals[l] < 0.0)?;

@@ -144,10 +144,18 @@ pub(crate) fn smooth_signal(frames: &[f32], d: usize, sigma: f64) -> Vec<f64> {
     let r = (3.0 * sigma).ceil().max(1.0) as usize;
     let w: Vec<f64> = (0..=2 * r).map(|k| (-((k as f64 - r as f64).powi(2)) / (2.0 * sigma * sigma).max(1e-9)).exp()).collect();
     let mut x = vec![0.0f64; t * d];
-    // Per output frame: the kernel weights of the frames inside the sequence, summed in window
-    // order, and per coordinate the weighted sum in the same order (the coordinates in the inner
-    // loop, so it vectorises; every sum adds the same terms in the same order as a per-coordinate
-    // loop would).
+    smooth_kernel(frames, d, &w, &mut x);
+    x
+}
+
+/// Per output frame: the kernel weights `w` (centred) of the frames inside the sequence, summed
+/// in window order, and per coordinate the weighted sum in the same order (the coordinates in
+/// the inner loop, so it vectorises; every sum adds the same terms in the same order as a
+/// per-coordinate loop would).
+#[inline(always)]
+fn smooth_kernel_body(frames: &[f32], d: usize, w: &[f64], x: &mut [f64]) {
+    let t = frames.len() / d;
+    let r = w.len() / 2;
     let mut acc = vec![0.0f64; d];
     for i in 0..t {
         acc.iter_mut().for_each(|a| *a = 0.0);
@@ -167,8 +175,9 @@ pub(crate) fn smooth_signal(frames: &[f32], d: usize, sigma: f64) -> Vec<f64> {
             *o = a / ws;
         }
     }
-    x
 }
+
+crate::avx2_dispatch!(fn smooth_kernel / smooth_kernel_avx2 = smooth_kernel_body(frames: &[f32], d: usize, w: &[f64], x: &mut [f64]) -> ());
 
 /// First principal component scores of a centred T x D signal (power iteration from a fixed
 /// start, so deterministic).
@@ -178,18 +187,27 @@ fn first_component(x: &[f64], d: usize) -> Vec<f64> {
     (0..t).map(|i| (0..d).map(|k| x[i * d + k] * w[k]).sum()).collect()
 }
 
+/// Adds the outer product of every row of the row-major `x` (rows of `d`) to `c` (d x d), row
+/// after row (each entry's sum in row order).
+#[inline(always)]
+fn covariance_body(x: &[f64], d: usize, c: &mut [f64]) {
+    for row in x.chunks_exact(d) {
+        for (a, ca) in c.chunks_exact_mut(d).enumerate() {
+            let ra = row[a];
+            for (cb, rb) in ca.iter_mut().zip(row) {
+                *cb += ra * rb;
+            }
+        }
+    }
+}
+
+crate::avx2_dispatch!(fn covariance / covariance_avx2 = covariance_body(x: &[f64], d: usize, c: &mut [f64]) -> ());
+
 /// Unit direction of the first principal component of a centred T x D signal.
 fn first_direction(x: &[f64], d: usize) -> Vec<f64> {
     let t = x.len() / d;
     let mut c = vec![0.0f64; d * d];
-    for i in 0..t {
-        let row = &x[i * d..(i + 1) * d];
-        for a in 0..d {
-            for b in 0..d {
-                c[a * d + b] += row[a] * row[b];
-            }
-        }
-    }
+    covariance(&x[..t * d], d, &mut c);
     let mut w = vec![1.0f64 / (d as f64).sqrt(); d];
     for _ in 0..100 {
         let mut n: Vec<f64> = (0..d).map(|a| (0..d).map(|b| c[a * d + b] * w[b]).sum()).collect();
