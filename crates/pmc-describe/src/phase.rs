@@ -151,21 +151,26 @@ impl PhaseCounter {
 
     /// Per-frame predicted (cos, sin) of the phase of a prepared sequence, smoothed over time.
     pub fn predict(&self, seq: &Sequence) -> Result<Vec<[f64; 2]>, DescribeError> {
+        self.predict_windows(seq, &window_features(seq, &self.config))
+    }
+
+    /// [`PhaseCounter::predict`] given the sequence's [`window_features`] under this counter's
+    /// settings (computed once for several counters of the same settings).
+    pub fn predict_windows(&self, seq: &Sequence, f: &[f32]) -> Result<Vec<[f64; 2]>, DescribeError> {
         let t_n = seq.num_frames();
         if t_n == 0 {
             return Ok(Vec::new());
         }
         let d_in = Self::input_dim(&self.config, seq.num_joints());
         let expected = self.params["l1.w"].as_tensor().dims()[0];
-        if d_in != expected {
+        if d_in != expected || f.len() != t_n * d_in {
             return Err(DescribeError::Input(format!(
                 "phase counter expects {} joints, the sequence has {}",
                 expected / 2 / self.config.offsets.len(),
                 seq.num_joints()
             )));
         }
-        let f = window_features(seq, &self.config);
-        let x = Tensor::from_vec(f, (t_n, d_in), &Device::Cpu).map_err(me)?;
+        let x = Tensor::from_slice(f, (t_n, d_in), &Device::Cpu).map_err(me)?;
         let y: Vec<f32> = self.forward(&x).and_then(|y| y.flatten_all()).and_then(|y| y.to_vec1()).map_err(me)?;
         let s = crate::refine::smooth_signal(&y, 2, self.config.sigma);
         Ok(s.chunks(2).map(|c| [c[0], c[1]]).collect())

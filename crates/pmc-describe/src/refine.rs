@@ -392,10 +392,16 @@ pub fn describe_refined(
         return describe_refined_single(model, units, seq, name, beam, refine);
     }
     // A committee: every member describes the same units; the medoid description is kept.
+    // The phase counters' input windows depend on the sequence and their settings only, so
+    // members with the same settings share them.
+    let memo = PhaseInputs::default();
     let mut all = Vec::with_capacity(model.num_voters());
-    all.push(describe_refined_single(model, units, seq, name, beam, refine)?);
-    for v in model.voters() {
-        all.push(describe_refined_single(v, units, seq, name, beam, refine)?);
+    for m in std::iter::once(model).chain(model.voters()) {
+        let d = crate::pipeline::describe_units(m, units, name, seq.num_frames(), beam)?;
+        all.push(match refine {
+            Some(p) => refine_counts_with(m, units, seq, d, p, &memo)?,
+            None => d,
+        });
     }
     let k = medoid(&all.iter().map(|d| d.tokens()).collect::<Vec<_>>());
     Ok(all.swap_remove(k))
@@ -426,6 +432,22 @@ pub fn medoid<T: PartialEq>(seqs: &[Vec<T>]) -> usize {
     (0..seqs.len()).min_by_key(|&i| (cost(i), i)).unwrap_or(0)
 }
 
+/// Phase-counter input windows of one sequence, computed once per setting (offsets, sigma).
+#[derive(Default)]
+struct PhaseInputs(std::cell::RefCell<Vec<(Vec<i32>, u64, std::rc::Rc<Vec<f32>>)>>);
+
+impl PhaseInputs {
+    fn get(&self, seq: &Sequence, c: &crate::phase::PhaseConfig) -> std::rc::Rc<Vec<f32>> {
+        let mut v = self.0.borrow_mut();
+        if let Some((_, _, f)) = v.iter().find(|(o, s, _)| o == &c.offsets && *s == c.sigma.to_bits()) {
+            return f.clone();
+        }
+        let f = std::rc::Rc::new(crate::phase::window_features(seq, c));
+        v.push((c.offsets.clone(), c.sigma.to_bits(), f.clone()));
+        f
+    }
+}
+
 /// Applies the refinement to a CTC description of `seq` (the prepared sequence the units came
 /// from; `units` are its units, used only when the network emitted nothing).
 pub fn refine_counts(
@@ -434,6 +456,17 @@ pub fn refine_counts(
     seq: &Sequence,
     desc: Description,
     p: &RefineParams,
+) -> Result<Description, DescribeError> {
+    refine_counts_with(model, units, seq, desc, p, &PhaseInputs::default())
+}
+
+fn refine_counts_with(
+    model: &Model,
+    units: &[crate::features::Unit],
+    seq: &Sequence,
+    desc: Description,
+    p: &RefineParams,
+    memo: &PhaseInputs,
 ) -> Result<Description, DescribeError> {
     let t_n = seq.num_frames();
     if desc.program.is_empty() {
@@ -459,7 +492,7 @@ pub fn refine_counts(
             return Ok(desc);
         }
         let block = Block { concept, count: reps.len(), start_frame: reps[0].start_frame, end_frame: reps[reps.len() - 1].end_frame, repetitions: reps };
-        let program = phase_adjust(model, seq, vec![(block, (0, t_n))], p)?;
+        let program = phase_adjust(model, seq, vec![(block, (0, t_n))], p, memo)?;
         return Ok(Description { program, ..desc });
     }
     let desc = Description { program: absorb_short_blocks(desc.program, p.min_block), ..desc };
@@ -498,7 +531,7 @@ pub fn refine_counts(
             _ => out.push((b.clone(), (lo, hi))),
         }
     }
-    let program = phase_adjust(model, seq, out, p)?;
+    let program = phase_adjust(model, seq, out, p, memo)?;
     Ok(Description { program, ..desc })
 }
 
@@ -507,13 +540,13 @@ pub fn refine_counts(
 /// block whose count changes gets its repetitions from a uniform split of the territory's
 /// active frames in phase ([`crate::phase::phase_spans`]). Without a phase counter, or at w = 0,
 /// the blocks are returned as they are.
-fn phase_adjust(model: &Model, seq: &Sequence, blocks: Vec<(Block, (usize, usize))>, p: &RefineParams) -> Result<Vec<Block>, DescribeError> {
+fn phase_adjust(model: &Model, seq: &Sequence, blocks: Vec<(Block, (usize, usize))>, p: &RefineParams, memo: &PhaseInputs) -> Result<Vec<Block>, DescribeError> {
     let w = p.phase_weight;
     let ph = match model.phase() {
         Some(ph) if w > 0.0 && !blocks.is_empty() && (p.phase_max_blocks == 0 || blocks.len() <= p.phase_max_blocks) => ph,
         _ => return Ok(blocks.into_iter().map(|(b, _)| b).collect()),
     };
-    let pred = ph.predict(seq)?;
+    let pred = ph.predict_windows(seq, &memo.get(seq, &ph.config))?;
     let whole = p.phase_whole_sequence && blocks.len() == 1;
     let mut out = Vec::with_capacity(blocks.len());
     for (b, (lo, hi)) in blocks {

@@ -43,9 +43,10 @@ pub struct SynthesisArgs {
     #[arg(long)]
     pub classifier: Option<PathBuf>,
     /// Description model giving the held-out videos' programs and timing for controlled
-    /// synthesis; default: one trained here with `pmc train`'s default recipe on the training
-    /// videos of the split (about a minute; the bundled models/default saw the held-out videos,
-    /// pass `--model models/default` to use it anyway).
+    /// synthesis; default: one model (`--committee 1`) trained here with `pmc train`'s default
+    /// recipe otherwise, on the training videos of the split (2-3 minutes; a committee would
+    /// take three times as long; the bundled models/default saw the held-out videos, pass
+    /// `--model models/default` to use it anyway).
     #[arg(long)]
     pub model: Option<PathBuf>,
     #[arg(long, default_value_t = 20)]
@@ -136,9 +137,10 @@ pub fn run_train(a: TrainClassifierArgs) -> Result<()> {
     Ok(())
 }
 
-/// `pmc train`'s default recipe on the training videos of the split.
+/// `pmc train`'s default recipe on the training videos of the split, one model (not a
+/// committee: the suite's 10-minute budget; its numbers were measured so).
 fn train_split_model(train_ds: &Dataset, seed: u64) -> Result<(Model, String)> {
-    let opts = super::train::RecipeOpts { seed, ..Default::default() };
+    let opts = super::train::RecipeOpts { seed, committee: 1, ..Default::default() };
     let (videos, concepts) = super::train::labelled_videos(train_ds)?;
     let (model, rep) = super::train::train_with_opts(&videos, &concepts, &opts, &mut |_, _| {})?;
     let note = format!(

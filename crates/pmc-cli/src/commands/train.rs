@@ -90,8 +90,10 @@ pub struct RecipeOpts {
     /// with its own early-stopping split, initialisation and draws. `pmc describe` lets each
     /// describe the sequence and keeps the medoid description (the one with the smallest summed
     /// token edit distance to the others: the median count, the majority exercise). 1 = a
-    /// single model. Training and description take N times as long.
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=16))]
+    /// single model (`pmc describe --single` uses a committee's first model alone). Default 3:
+    /// over 5-fold CV seeds 0-2 it lowered MAE 0.360 -> 0.324 and NormED 0.508 -> 0.451 and
+    /// raised exercise accuracy 0.703 -> 0.735 (OBO 0.447 -> 0.438); training takes 3x as long.
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=16))]
     pub committee: u16,
     /// Also train on this many synthesised videos: random programs (1-3 blocks of 1-8
     /// repetitions, cov_f log-uniform in [0.01, 1]) synthesised from a concept library learnt on
