@@ -395,16 +395,29 @@ pub fn describe_refined(
     // The phase counters' input windows depend on the sequence and their settings only, so
     // members with the same settings share them.
     let memo = PhaseInputs::default();
-    let mut all = Vec::with_capacity(model.num_voters());
-    for m in std::iter::once(model).chain(model.voters()) {
-        let d = crate::pipeline::describe_units(m, units, name, seq.num_frames(), beam)?;
-        all.push(match refine {
-            Some(p) => refine_counts_with(m, units, seq, d, p, &memo)?,
-            None => d,
-        });
-    }
+    let mut all = std::iter::once(model)
+        .chain(model.voters())
+        .map(|m| describe_one(m, units, seq, name, beam, refine, &memo))
+        .collect::<Result<Vec<_>, _>>()?;
     let k = medoid(&all.iter().map(|d| d.tokens()).collect::<Vec<_>>());
     Ok(all.swap_remove(k))
+}
+
+/// One model's description: its network's decoding, then its refinement (phase inputs from `memo`).
+fn describe_one(
+    model: &Model,
+    units: &[crate::features::Unit],
+    seq: &Sequence,
+    name: &str,
+    beam: usize,
+    refine: Option<&RefineParams>,
+    memo: &PhaseInputs,
+) -> Result<Description, DescribeError> {
+    let d = crate::pipeline::describe_units(model, units, name, seq.num_frames(), beam)?;
+    match refine {
+        Some(p) => refine_counts_with(model, units, seq, d, p, memo),
+        None => Ok(d),
+    }
 }
 
 /// [`describe_refined`] with `model`'s own network and phase counter only (a committee's first
@@ -417,11 +430,7 @@ pub fn describe_refined_single(
     beam: usize,
     refine: Option<&RefineParams>,
 ) -> Result<Description, DescribeError> {
-    let d = crate::pipeline::describe_units(model, units, name, seq.num_frames(), beam)?;
-    match refine {
-        Some(p) => refine_counts(model, units, seq, d, p),
-        None => Ok(d),
-    }
+    describe_one(model, units, seq, name, beam, refine, &PhaseInputs::default())
 }
 
 /// The index of the medoid of token sequences: the one with the smallest summed edit distance
@@ -432,9 +441,12 @@ pub fn medoid<T: PartialEq>(seqs: &[Vec<T>]) -> usize {
     (0..seqs.len()).min_by_key(|&i| (cost(i), i)).unwrap_or(0)
 }
 
+/// One setting's phase-counter input windows: (offsets, sigma's bits, the windows).
+type PhaseWindows = (Vec<i32>, u64, std::rc::Rc<Vec<f32>>);
+
 /// Phase-counter input windows of one sequence, computed once per setting (offsets, sigma).
 #[derive(Default)]
-struct PhaseInputs(std::cell::RefCell<Vec<(Vec<i32>, u64, std::rc::Rc<Vec<f32>>)>>);
+struct PhaseInputs(std::cell::RefCell<Vec<PhaseWindows>>);
 
 impl PhaseInputs {
     fn get(&self, seq: &Sequence, c: &crate::phase::PhaseConfig) -> std::rc::Rc<Vec<f32>> {
