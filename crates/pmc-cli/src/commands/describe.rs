@@ -37,8 +37,9 @@ pub struct Args {
     /// `phase`).
     #[arg(long)]
     pub no_phase: bool,
-    /// With a committee model (`pmc train --committee N`): describe with its first model only,
-    /// N times faster, instead of keeping the medoid of every member's description.
+    /// With a committee model (`pmc train --committee N`, the bundled one has 3): describe with
+    /// its first model only instead of keeping the medoid of every member's description (the
+    /// primitives are shared, so for the bundled committee about 1.6x faster, not 3x).
     #[arg(long)]
     pub single: bool,
     /// Video input: only look inside this pixel rectangle x,y,w,h.
