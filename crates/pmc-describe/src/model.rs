@@ -309,9 +309,10 @@ impl Model {
     fn from_tensor_map(mut config: ModelConfig, tensors: &std::collections::HashMap<String, Tensor>) -> Result<Model, DescribeError> {
         config.validate()?;
         let device = Device::Cpu;
+        // The voters' configs come back from the loaded voters (`with_voters`).
+        let voter_configs = std::mem::take(&mut config.voters);
         let mut single = config.clone();
         single.members = 1;
-        single.voters.clear();
         let mut extra = Vec::new();
         for i in 1..config.members {
             let params = Self::params_from(&single, tensors, &format!("member{i}."))?;
@@ -322,8 +323,8 @@ impl Model {
             Some(pc) => Some(crate::phase::PhaseCounter::from_tensors(pc.clone(), crate::features::J, tensors)?),
             None => None,
         };
-        let mut voters = Vec::with_capacity(config.voters.len());
-        for (k, vc) in std::mem::take(&mut config.voters).into_iter().enumerate() {
+        let mut voters = Vec::with_capacity(voter_configs.len());
+        for (k, vc) in voter_configs.into_iter().enumerate() {
             if !vc.voters.is_empty() {
                 return Err(DescribeError::Model(format!("config.json: voter {} has voters of its own", k + 1)));
             }
@@ -372,11 +373,12 @@ impl Model {
 
     /// The committee's first member alone (a detached copy without the voters).
     pub fn without_voters(&self) -> Result<Model, DescribeError> {
-        let mut m = Model { voters: Vec::new(), ..self.snapshot_single()? };
+        let mut m = self.snapshot_single()?;
         m.config.voters.clear();
         Ok(m)
     }
 
+    /// A detached copy of everything but the voters (its config still lists them).
     fn snapshot_single(&self) -> Result<Model, DescribeError> {
         let params = detached_copy(&self.params)?;
         let extra = self.extra.iter().map(|m| m.snapshot()).collect::<Result<Vec<_>, _>>()?;
@@ -467,11 +469,8 @@ impl Model {
 
     /// A detached deep copy.
     pub fn snapshot(&self) -> Result<Model, DescribeError> {
-        let params = detached_copy(&self.params)?;
-        let extra = self.extra.iter().map(|m| m.snapshot()).collect::<Result<Vec<_>, _>>()?;
-        let phase = self.phase.as_ref().map(|p| p.snapshot()).transpose()?;
         let voters = self.voters.iter().map(|m| m.snapshot()).collect::<Result<Vec<_>, _>>()?;
-        Ok(Model { config: self.config.clone(), params, device: self.device.clone(), extra, phase, voters })
+        Ok(Model { voters, ..self.snapshot_single()? })
     }
 
     fn p(&self, n: &str) -> &Tensor {

@@ -352,17 +352,26 @@ pub fn train_recipe(
 ) -> Result<(Model, RecipeReport), DescribeError> {
     if p.committee > 1 {
         let start = std::time::Instant::now();
+        // The members share the videos and augmentation, so their unit cache is built once.
+        let built;
+        let cache = match cache {
+            Some(c) => c,
+            None => {
+                built = build_cache(videos, p.input, &p.extract, &p.augment)?;
+                &built[..]
+            }
+        };
         let mut models = Vec::with_capacity(p.committee);
         let mut report = RecipeReport::default();
         for k in 0..p.committee as u64 {
             let pk = RecipeParams { committee: 1, seed: p.seed.wrapping_add(k.wrapping_mul(COMMITTEE_SEED_STEP)), ..p.clone() };
-            let (m, r) = train_recipe(videos, cache, concepts, &pk, &mut |tag, l| progress(&format!("voter {k} {tag}"), l))?;
+            let (m, r) = train_recipe(videos, Some(cache), concepts, &pk, &mut |tag, l| progress(&format!("voter {k} {tag}"), l))?;
             if k == 0 {
                 report = r;
+                report.cache_seconds = start.elapsed().as_secs_f64() - report.seconds;
             } else {
                 report.rounds.extend(r.rounds);
                 report.best_epochs.extend(r.best_epochs);
-                report.cache_seconds += r.cache_seconds;
                 report.phase_seconds += r.phase_seconds;
             }
             models.push(m);

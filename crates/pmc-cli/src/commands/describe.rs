@@ -156,12 +156,10 @@ pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) ->
     seq.source.name = "bench1800".into();
     let path = std::env::temp_dir().join(format!("pmc-bench-describe-{}.npy", std::process::id()));
     pmc_io::write_npy(&seq, &path)?;
-    let mut best = (f64::INFINITY, 0.0, 0.0, 0.0, 0.0);
-    let mut last = None;
-    let mut last_voters = 1;
-    for _ in 0..repeat.max(1) {
-        let t0 = Instant::now();
-        let m = load_model(&model)?;
+    let worst = RefineParams { phase_max_blocks: 0, ..RefineParams::default() };
+    // One run on a loaded model: the seconds of read + preprocessing, primitives and the rest,
+    // the description and the number of units.
+    let run = |m: &Model| -> Result<([f64; 3], Description, usize)> {
         let t1 = Instant::now();
         let ds = pmc_io::read_input(&path, Format::Auto)?;
         let s = &ds.items.first().context("benchmark file holds no sequence")?.sequence;
@@ -170,41 +168,41 @@ pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) ->
         let t2 = Instant::now();
         let units = units_for(&prep, &m.config)?;
         let t3 = Instant::now();
-        let worst = RefineParams { phase_max_blocks: 0, ..RefineParams::default() };
-        let d = describe_refined(&m, &units, &prep, "bench1800", 8, Some(&worst))?;
+        let d = describe_refined(m, &units, &prep, "bench1800", 8, Some(&worst))?;
         let t4 = Instant::now();
-        let total = (t4 - t0).as_secs_f64();
+        Ok(([(t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64(), (t4 - t3).as_secs_f64()], d, units.len()))
+    };
+    let mut best = (f64::INFINITY, 0.0, [0.0; 3]);
+    let mut last = None;
+    for _ in 0..repeat.max(1) {
+        let t0 = Instant::now();
+        let m = load_model(&model)?;
+        let load = t0.elapsed().as_secs_f64();
+        let (times, d, k) = run(&m)?;
+        let total = load + times.iter().sum::<f64>();
         if total < best.0 {
-            best = (total, (t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64(), (t4 - t3).as_secs_f64());
+            best = (total, load, times);
         }
-        last = Some((d, units.len()));
-        last_voters = m.num_voters();
+        last = Some((d, k, m));
     }
-    let (d, k) = last.context("no run")?;
+    let (d, k, m) = last.context("no run")?;
     println!("bench describe: {FRAMES} frames ({what}), one thread, best of {}", repeat.max(1));
     println!("  total       {:.1} ms  (target <= 50 ms)", best.0 * 1e3);
     println!("  model load  {:.1} ms", best.1 * 1e3);
-    println!("  read+prep   {:.1} ms  (NPY file, common preprocessing)", best.2 * 1e3);
-    println!("  primitives  {:.1} ms  ({k} units)", best.3 * 1e3);
-    let members = match last_voters {
+    println!("  read+prep   {:.1} ms  (NPY file, common preprocessing)", best.2[0] * 1e3);
+    println!("  primitives  {:.1} ms  ({k} units)", best.2[1] * 1e3);
+    let members = match m.num_voters() {
         1 => String::new(),
         n => format!(", {n} committee models"),
     };
-    println!("  net+decode+align+refine {:.1} ms  (phase step forced on every block{members})", best.4 * 1e3);
+    println!("  net+decode+align+refine {:.1} ms  (phase step forced on every block{members})", best.2[2] * 1e3);
     println!("  program     {}", d.program_text(seq.fps));
-    if last_voters > 1 {
+    if m.num_voters() > 1 {
         // The same with the committee's first model alone (`pmc describe --single`).
-        let m = load_model(&model)?.without_voters()?;
+        let single = m.without_voters()?;
         let mut best1 = f64::INFINITY;
         for _ in 0..repeat.max(1) {
-            let t0 = Instant::now();
-            let ds = pmc_io::read_input(&path, Format::Auto)?;
-            let s = &ds.items.first().context("benchmark file holds no sequence")?.sequence;
-            let prep = pmc_describe::features::prepare(s)?;
-            let units = units_for(&prep, &m.config)?;
-            let worst = RefineParams { phase_max_blocks: 0, ..RefineParams::default() };
-            describe_refined(&m, &units, &prep, "bench1800", 8, Some(&worst))?;
-            best1 = best1.min(t0.elapsed().as_secs_f64());
+            best1 = best1.min(run(&single)?.0.iter().sum::<f64>());
         }
         println!("  --single    {:.1} ms  (the committee's first model alone, without model load)", best1 * 1e3);
     }
