@@ -302,6 +302,9 @@ pub fn cross_validate(
                 if model.phase().is_some() {
                     settings.push(("model_no_phase".into(), RefineParams { phase_weight: 0.0, ..RefineParams::default() }));
                     settings.push(("model_phase_all".into(), RefineParams { phase_max_blocks: 0, ..RefineParams::default() }));
+                    settings.push(("model_raise".into(), RefineParams { phase_raise_only: true, ..RefineParams::default() }));
+                    settings.push(("model_raise_all".into(), RefineParams { phase_raise_only: true, phase_max_blocks: 0, ..RefineParams::default() }));
+                    settings.push(("model_raise_fill".into(), RefineParams { phase_raise_only: true, phase_fill_empty: true, ..RefineParams::default() }));
                 }
                 settings.extend(o.refine_variants.iter().cloned());
                 for (vname, rp) in &settings {

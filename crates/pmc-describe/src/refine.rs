@@ -100,11 +100,21 @@ pub struct RefineParams {
     /// 0.376 against 0.405 over the territory (ratio 1.5, seeds 0-2).
     #[serde(default)]
     pub phase_whole_sequence: bool,
+    /// The phase step may only raise a block's count, never lower it (the failure it corrects is
+    /// the network's under-detection; the phase counter itself under-counts long runs of fast
+    /// repetitions, e.g. 15 for 92 jumping jacks).
+    #[serde(default)]
+    pub phase_raise_only: bool,
+    /// A description the network left empty, on a sequence not periodic enough for step 5, takes
+    /// one block from the phase counter's count of the whole sequence when that is >= 1 (see
+    /// `fill_from_phase`).
+    #[serde(default)]
+    pub phase_fill_empty: bool,
 }
 
 impl Default for RefineParams {
     fn default() -> Self {
-        RefineParams { factor: 2.0, min_count: 2, prominence: 0.4, merge: 0.5, sigma: 2.0, min_periodicity: 0.3, extend: 1.0, min_block: 0, grow_amplitude: 0.5, phase_weight: 0.5, phase_max_blocks: 1, phase_min_ratio: 1.5, phase_whole_sequence: true }
+        RefineParams { factor: 2.0, min_count: 2, prominence: 0.4, merge: 0.5, sigma: 2.0, min_periodicity: 0.3, extend: 1.0, min_block: 0, grow_amplitude: 0.5, phase_weight: 0.5, phase_max_blocks: 1, phase_min_ratio: 1.5, phase_whole_sequence: true, phase_raise_only: false, phase_fill_empty: false }
     }
 }
 
@@ -482,22 +492,12 @@ fn refine_counts_with(
 ) -> Result<Description, DescribeError> {
     let t_n = seq.num_frames();
     if desc.program.is_empty() {
-        let Some(pc) = peak_count(seq, 0, t_n, p) else { return Ok(desc) };
-        if pc.count < p.min_count || pc.periodicity < p.min_periodicity || units.is_empty() {
+        if units.is_empty() {
             return Ok(desc);
         }
-        let f = model_features(model, units)?;
-        let (z, t, v) = model.logits(&f)?;
-        let lp = crate::ctc::log_softmax(&z, t, v);
-        let mut mass = vec![0.0f64; v];
-        for row in lp.chunks(v) {
-            for (c, x) in row.iter().enumerate().skip(1) {
-                mass[c] += x.exp();
-            }
-        }
-        let Some((best, m)) = mass.iter().enumerate().skip(1).max_by(|a, b| a.1.total_cmp(b.1)) else { return Ok(desc) };
-        let concept = model.config.concepts.get(best - 1).cloned().unwrap_or_default();
-        let score = m / t.max(1) as f64;
+        let pc = peak_count(seq, 0, t_n, p).filter(|pc| pc.count >= p.min_count && pc.periodicity >= p.min_periodicity);
+        let Some(pc) = pc else { return fill_from_phase(model, units, seq, desc, p, memo) };
+        let Some((concept, score)) = posterior_concept(model, units)? else { return Ok(desc) };
         let reps: Vec<Repetition> =
             spans(&pc, t_n).into_iter().map(|(s, e)| Repetition { start_frame: s, end_frame: e, score }).collect();
         if reps.is_empty() {
@@ -547,6 +547,49 @@ fn refine_counts_with(
     Ok(Description { program, ..desc })
 }
 
+/// The concept with the largest summed (non-blank) posterior over the network's outputs for
+/// `units`, and its mean posterior (the score of repetitions the network did not decode).
+fn posterior_concept(model: &Model, units: &[crate::features::Unit]) -> Result<Option<(String, f64)>, DescribeError> {
+    let f = model_features(model, units)?;
+    let (z, t, v) = model.logits(&f)?;
+    let lp = crate::ctc::log_softmax(&z, t, v);
+    let mut mass = vec![0.0f64; v];
+    for row in lp.chunks(v) {
+        for (c, x) in row.iter().enumerate().skip(1) {
+            mass[c] += x.exp();
+        }
+    }
+    let Some((best, m)) = mass.iter().enumerate().skip(1).max_by(|a, b| a.1.total_cmp(b.1)) else { return Ok(None) };
+    Ok(Some((model.config.concepts.get(best - 1).cloned().unwrap_or_default(), m / t.max(1) as f64)))
+}
+
+/// Step 5's fallback when the pose signal is not periodic enough (`p.phase_fill_empty`): a
+/// description the network left empty becomes one block of [`posterior_concept`] when the phase
+/// counter counts at least one repetition (rounded) over the whole sequence; its repetitions
+/// split the active frames uniformly in phase. Otherwise `desc` stays empty.
+fn fill_from_phase(model: &Model, units: &[crate::features::Unit], seq: &Sequence, desc: Description, p: &RefineParams, memo: &PhaseInputs) -> Result<Description, DescribeError> {
+    let ph = match model.phase() {
+        Some(ph) if p.phase_fill_empty && p.phase_weight > 0.0 => ph,
+        _ => return Ok(desc),
+    };
+    let pred = ph.predict_windows(seq, &memo.get(seq, &ph.config))?;
+    let (active, cum, total) = crate::phase::phase_count(&pred, 0, pred.len(), ph.config.threshold);
+    let n = total.round() as usize;
+    if n == 0 || active.len() < n {
+        return Ok(desc);
+    }
+    let Some((concept, score)) = posterior_concept(model, units)? else { return Ok(desc) };
+    let reps: Vec<Repetition> = crate::phase::phase_spans(&active, &cum, total, n)
+        .into_iter()
+        .map(|(s, e)| Repetition { start_frame: s, end_frame: e, score })
+        .collect();
+    if reps.is_empty() {
+        return Ok(desc);
+    }
+    let block = Block { concept, count: reps.len(), start_frame: reps[0].start_frame, end_frame: reps[reps.len() - 1].end_frame, repetitions: reps };
+    Ok(Description { program: vec![block], ..desc })
+}
+
 /// The phase step of the refinement: each block's count becomes round((1 - w) x its count + w x
 /// the phase counter's count of its territory) (w = `p.phase_weight`, at least 1 repetition); a
 /// block whose count changes gets its repetitions from a uniform split of the territory's
@@ -566,7 +609,7 @@ fn phase_adjust(model: &Model, seq: &Sequence, blocks: Vec<(Block, (usize, usize
         let (active, cum, total) = crate::phase::phase_count(&pred, lo, hi, ph.config.threshold);
         let n = (((1.0 - w) * b.count as f64 + w * total).round() as usize).max(1);
         let ratio = (b.count as f64).max(total) / (b.count as f64).min(total).max(1e-9);
-        if n == b.count || active.len() < n || (p.phase_min_ratio > 1.0 && ratio < p.phase_min_ratio) {
+        if n == b.count || (p.phase_raise_only && n < b.count) || active.len() < n || (p.phase_min_ratio > 1.0 && ratio < p.phase_min_ratio) {
             out.push(b);
             continue;
         }

@@ -60,8 +60,37 @@ fn phase_counter_learns_to_count_and_round_trips_through_a_saved_model() {
     assert_eq!(out.program[0].count, want, "phase total {total:.2}");
     assert_eq!(out.program[0].repetitions.len(), want);
     assert!(out.program[0].repetitions.windows(2).all(|w| w[0].end_frame == w[1].start_frame));
-    let off = pmc_describe::refine::RefineParams { phase_weight: 0.0, ..rp };
-    assert_eq!(pmc_describe::refine::refine_counts(&with_phase, &[], s, desc, &off).unwrap().program[0].count, 1);
+    let off = pmc_describe::refine::RefineParams { phase_weight: 0.0, ..rp.clone() };
+    assert_eq!(pmc_describe::refine::refine_counts(&with_phase, &[], s, desc.clone(), &off).unwrap().program[0].count, 1);
+
+    // Raise-only: the under-count is still raised, but an over-count (3x the phase count) is
+    // lowered only without it.
+    let raise = pmc_describe::refine::RefineParams { phase_raise_only: true, ..rp.clone() };
+    assert_eq!(pmc_describe::refine::refine_counts(&with_phase, &[], s, desc.clone(), &raise).unwrap().program[0].count, want);
+    let big = (3.0 * total).round() as usize;
+    let reps: Vec<_> = (0..big).map(|k| pmc_describe::pipeline::Repetition { start_frame: k * s.num_frames() / big, end_frame: (k + 1) * s.num_frames() / big, score: 0.9 }).collect();
+    let over = pmc_describe::pipeline::Description {
+        program: vec![pmc_describe::pipeline::Block { concept: "squat".into(), count: big, start_frame: 0, end_frame: s.num_frames(), repetitions: reps }],
+        ..desc.clone()
+    };
+    let lowered = pmc_describe::refine::refine_counts(&with_phase, &[], s, over.clone(), &rp).unwrap();
+    assert_eq!(lowered.program[0].count, ((big as f64 + total) / 2.0).round() as usize, "phase total {total:.2}, count {big}");
+    assert_eq!(pmc_describe::refine::refine_counts(&with_phase, &[], s, over.clone(), &raise).unwrap(), over);
+
+    // An empty description of a sequence the peak check rejects (min_count out of reach) stays
+    // empty, unless `phase_fill_empty`: then one block of the phase count, of a model concept.
+    let units = features::primitive_units(s, &pmc_primitives::ExtractParams::default()).unwrap();
+    let empty = pmc_describe::pipeline::Description { program: Vec::new(), ..desc.clone() };
+    let strict = pmc_describe::refine::RefineParams { min_count: usize::MAX, ..rp.clone() };
+    assert!(pmc_describe::refine::refine_counts(&with_phase, &units, s, empty.clone(), &strict).unwrap().program.is_empty());
+    let fill = pmc_describe::refine::RefineParams { phase_fill_empty: true, ..strict };
+    let filled = pmc_describe::refine::refine_counts(&with_phase, &units, s, empty.clone(), &fill).unwrap();
+    assert_eq!(filled.program.len(), 1);
+    assert_eq!(filled.program[0].count, total.round() as usize);
+    assert_eq!(filled.program[0].repetitions.len(), filled.program[0].count);
+    assert!(["jump_jack", "squat"].contains(&filled.program[0].concept.as_str()));
+    // Without a phase counter there is nothing to fill from.
+    assert!(pmc_describe::refine::refine_counts(&Model::init(with_phase.config.clone().tap_no_phase(), 0).unwrap(), &units, s, empty, &fill).unwrap().program.is_empty());
 
     // Same seed, same weights: identical predictions.
     let again = train_phase(&data, &small(), &mut |_, _| {}).unwrap();
