@@ -53,7 +53,21 @@ enum Command {
     Bench(commands::bench::Args),
 }
 
+/// Restores the default action of SIGPIPE (Rust ignores it, so a print to a closed pipe, as in
+/// `pmc describe DATASET --json | head -1`, would panic): the process then ends quietly, as other
+/// Unix tools do.
+#[cfg(unix)]
+fn default_sigpipe() {
+    // SAFETY: `signal` with SIG_DFL only changes this process's disposition of SIGPIPE; it runs
+    // first thing in `main`, before any other thread exists, and touches no Rust memory.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
+    #[cfg(unix)]
+    default_sigpipe();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Info(a) => commands::info::run(a),

@@ -20,6 +20,23 @@ fn readme_main_job_describes_two_jumping_jacks() {
 }
 
 #[test]
+fn a_closed_output_pipe_ends_quietly_without_a_panic() {
+    // As in `pmc describe ... | head -c 0`: the reader is gone before pmc prints.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_pmc"))
+        .args(["describe", "samples/sports2d/reference_keypoints_mediapipe_box_person.json", "--json"])
+        .current_dir(repo())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run pmc");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("wait for pmc");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(err.trim().is_empty(), "{err}");
+}
+
+#[test]
 fn bad_input_is_one_line_and_exit_code_2() {
     let out = pmc(&["describe", "no/such/file.json"]);
     assert_eq!(out.status.code(), Some(2));

@@ -218,7 +218,7 @@ pub fn cross_validate(
         return Err(DescribeError::Input(format!("folds must be in 2..={}", videos.len())));
     }
     let mut report = serde_json::json!({"class_agnostic": true,
-        "counting_rule": "count = number of repetitions of the refined program (decoded tokens; a block takes the pose signal's peak count when that is >= 2x its tokens, then, for a one-block program, the mean of its count and the learnt phase counter's count of the sequence when they differ by >= 1.5x, see refine); exercise = majority token; model_no_phase = the refinement without the phase counter; model_ctc_only = without the refinement"});
+        "counting_rule": "count = number of repetitions of the refined program (decoded tokens; a block takes the pose signal's peak count when that is >= 2x its tokens, then the mean of its count and the learnt phase counter's count (of the whole sequence for a one-block program, else of the block's territory) when that is >= 1.5x larger, see refine); exercise = majority token; model_no_phase = the refinement without the phase counter; model_phase_lowers = the previous default (phase step on one-block programs only, lowering counts too); model_phase_all_lowers = on every block, lowering too; model_phase_one_block = raising, one-block programs only; model_fill_empty = model_phase_one_block with RefineParams::phase_fill_empty; model_ctc_only = without the refinement"});
     let mut rng = ChaCha8Rng::seed_from_u64(o.seed ^ 0xf01d);
     let mut idx: Vec<usize> = (0..videos.len()).collect();
     idx.shuffle(&mut rng);
@@ -301,10 +301,11 @@ pub fn cross_validate(
                 let mut settings: Vec<(String, RefineParams)> = Vec::new();
                 if model.phase().is_some() {
                     settings.push(("model_no_phase".into(), RefineParams { phase_weight: 0.0, ..RefineParams::default() }));
-                    settings.push(("model_phase_all".into(), RefineParams { phase_max_blocks: 0, ..RefineParams::default() }));
-                    settings.push(("model_raise".into(), RefineParams { phase_raise_only: true, ..RefineParams::default() }));
-                    settings.push(("model_raise_all".into(), RefineParams { phase_raise_only: true, phase_max_blocks: 0, ..RefineParams::default() }));
-                    settings.push(("model_raise_fill".into(), RefineParams { phase_raise_only: true, phase_fill_empty: true, ..RefineParams::default() }));
+                    // The previous default: the phase step on one-block programs, lowering too.
+                    settings.push(("model_phase_lowers".into(), RefineParams { phase_raise_only: false, phase_max_blocks: 1, ..RefineParams::default() }));
+                    settings.push(("model_phase_all_lowers".into(), RefineParams { phase_raise_only: false, ..RefineParams::default() }));
+                    settings.push(("model_phase_one_block".into(), RefineParams { phase_max_blocks: 1, ..RefineParams::default() }));
+                    settings.push(("model_fill_empty".into(), RefineParams { phase_fill_empty: true, phase_max_blocks: 1, ..RefineParams::default() }));
                 }
                 settings.extend(o.refine_variants.iter().cloned());
                 for (vname, rp) in &settings {
@@ -362,8 +363,8 @@ pub fn cross_validate(
 /// The report as a table (overall and per concept).
 pub fn table(report: &serde_json::Value) -> String {
     let mut s = String::new();
-    s += &format!("{:<14} {:>6} {:>6} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}\n", "variant", "MAE", "OBO", "ExAcc", "SeqAcc", "NormED", "mAP.3", "mAP.5", "mAP.7");
-    let fixed = ["model", "model_single", "model_no_phase", "model_phase_all", "phase_only", "model_ctc_only", "raw_frames", "periodicity"];
+    s += &format!("{:<22} {:>6} {:>6} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}\n", "variant", "MAE", "OBO", "ExAcc", "SeqAcc", "NormED", "mAP.3", "mAP.5", "mAP.7");
+    let fixed = ["model", "model_single", "model_no_phase", "model_phase_lowers", "model_phase_all_lowers", "model_phase_one_block", "model_fill_empty", "phase_only", "model_ctc_only", "raw_frames", "periodicity"];
     let mut names: Vec<&str> = fixed.to_vec();
     if let Some(o) = report.as_object() {
         names.extend(o.iter().filter(|(k, v)| !fixed.contains(&k.as_str()) && v.get("overall").is_some()).map(|(k, _)| k.as_str()));
@@ -375,13 +376,13 @@ pub fn table(report: &serde_json::Value) -> String {
         let mx = &r["mixes"];
         let loc = &mx["localisation"];
         s += &format!(
-            "{:<14} {:>6} {:>6} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}\n",
+            "{:<22} {:>6} {:>6} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}\n",
             name, f(&o["mae"]), f(&o["obo"]), f(&o["exercise_accuracy"]), f(&mx["seqacc"]), f(&mx["normed"]),
             f(&loc["map@0.3"]), f(&loc["map@0.5"]), f(&loc["map@0.7"])
         );
         if let Some(per) = r["per_concept"].as_object() {
             for (c, v) in per {
-                s += &format!("  {:<12} {:>6} {:>6} {:>7}  ({} videos)\n", c, f(&v["mae"]), f(&v["obo"]), f(&v["exercise_accuracy"]), v["videos"]);
+                s += &format!("  {:<20} {:>6} {:>6} {:>7}  ({} videos)\n", c, f(&v["mae"]), f(&v["obo"]), f(&v["exercise_accuracy"]), v["videos"]);
             }
         }
     }

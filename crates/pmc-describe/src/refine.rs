@@ -29,14 +29,15 @@
 //!    `min_count`, autocorrelation at the period >= `min_periodicity`), it becomes one block of
 //!    the concept with the largest summed posterior, score = that concept's mean posterior.
 //!
-//! 6. **Phase step** (models with a learnt phase counter, [`crate::phase`]): a description of one
-//!    block takes round((count + phase count) / 2), the phase count taken over the whole sequence,
-//!    when the two differ by at least `phase_min_ratio` (1.5); its repetitions are then a uniform
-//!    split in phase of the active frames. Descriptions of several blocks are left as they are.
+//! 6. **Phase step** (models with a learnt phase counter, [`crate::phase`]): a block whose count
+//!    the phase counter exceeds by at least `phase_min_ratio` (1.5x) takes round((count + phase
+//!    count) / 2), the phase count taken over the whole sequence for a one-block description and
+//!    over the block's territory otherwise; its repetitions are then a uniform split in phase of
+//!    the active frames. A phase count below the block's count changes nothing
+//!    (`phase_raise_only`).
 //!
-//! Steps 1-5 keep the network's own counts whenever it found at least 1 / `factor` of the peaks,
-//! so they only ever add repetitions where the network clearly missed them; step 6 can also lower
-//! a count.
+//! Every step keeps the network's own counts unless it clearly missed repetitions: they only ever
+//! add repetitions.
 
 use crate::model::Model;
 use crate::pipeline::{model_features, Block, Description, Repetition};
@@ -85,9 +86,12 @@ pub struct RefineParams {
     /// trip lost about 4 exact programs in 100 (synthesised squats are under-counted by it).
     #[serde(default)]
     pub phase_weight: f64,
-    /// The phase step applies only to programs of at most this many blocks (0 = any). At 1 (the
-    /// default) a multi-exercise description keeps its counts and spans: applied to every block
-    /// (over its territory) it raised the mixes' NormED (0.571 -> 0.606) and halved their mAP@0.5.
+    /// The phase step applies only to programs of at most this many blocks (0 = any, the
+    /// default). With counts that may also be lowered, applying it to every block (over its
+    /// territory) had raised the mixes' NormED (0.571 -> 0.606) and halved their mAP@0.5, so it
+    /// was 1; raising only, every block measured better than one-block programs only on every
+    /// 5-fold CV mean (seeds 0-2, committee: MAE 0.310 / 0.313, OBO 0.507 / 0.484, NormED 0.445 /
+    /// 0.450, mAP@0.5 0.293 / 0.284; crate README).
     #[serde(default)]
     pub phase_max_blocks: usize,
     /// The phase step changes a block's count only when the phase count and the block's count
@@ -100,21 +104,26 @@ pub struct RefineParams {
     /// 0.376 against 0.405 over the territory (ratio 1.5, seeds 0-2).
     #[serde(default)]
     pub phase_whole_sequence: bool,
-    /// The phase step may only raise a block's count, never lower it (the failure it corrects is
-    /// the network's under-detection; the phase counter itself under-counts long runs of fast
-    /// repetitions, e.g. 15 for 92 jumping jacks).
+    /// The phase step may only raise a block's count, never lower it (default true). The failure
+    /// it corrects is the network's under-detection; the phase counter itself under-counts long
+    /// runs of fast repetitions (15 for stu3_31's 92 jumping jacks, which the network counts 82-92).
+    /// 5-fold CV, seeds 0-2, committee, one-block programs: mean MAE 0.324 -> 0.313, OBO 0.438 ->
+    /// 0.484, mixes unchanged (crate README).
     #[serde(default)]
     pub phase_raise_only: bool,
     /// A description the network left empty, on a sequence not periodic enough for step 5, takes
     /// one block from the phase counter's count of the whole sequence when that is >= 1 (see
-    /// `fill_from_phase`).
+    /// `fill_from_phase`). Off by default: it lowered the 5-fold CV MAE (0.313 -> 0.304 with
+    /// one-block raising) but described a person standing still, with 0.5 px keypoint noise, as
+    /// `bench_pressing x6`, and 8 of the 10 DeepMimic clips left empty without it (all but
+    /// backflip and walk) as exercises.
     #[serde(default)]
     pub phase_fill_empty: bool,
 }
 
 impl Default for RefineParams {
     fn default() -> Self {
-        RefineParams { factor: 2.0, min_count: 2, prominence: 0.4, merge: 0.5, sigma: 2.0, min_periodicity: 0.3, extend: 1.0, min_block: 0, grow_amplitude: 0.5, phase_weight: 0.5, phase_max_blocks: 1, phase_min_ratio: 1.5, phase_whole_sequence: true, phase_raise_only: false, phase_fill_empty: false }
+        RefineParams { factor: 2.0, min_count: 2, prominence: 0.4, merge: 0.5, sigma: 2.0, min_periodicity: 0.3, extend: 1.0, min_block: 0, grow_amplitude: 0.5, phase_weight: 0.5, phase_max_blocks: 0, phase_min_ratio: 1.5, phase_whole_sequence: true, phase_raise_only: true, phase_fill_empty: false }
     }
 }
 

@@ -63,8 +63,8 @@ fn phase_counter_learns_to_count_and_round_trips_through_a_saved_model() {
     let off = pmc_describe::refine::RefineParams { phase_weight: 0.0, ..rp.clone() };
     assert_eq!(pmc_describe::refine::refine_counts(&with_phase, &[], s, desc.clone(), &off).unwrap().program[0].count, 1);
 
-    // Raise-only: the under-count is still raised, but an over-count (3x the phase count) is
-    // lowered only without it.
+    // Raise-only (the default): the under-count is raised either way, but an over-count (3x the
+    // phase count) is lowered only without it.
     let raise = pmc_describe::refine::RefineParams { phase_raise_only: true, ..rp.clone() };
     assert_eq!(pmc_describe::refine::refine_counts(&with_phase, &[], s, desc.clone(), &raise).unwrap().program[0].count, want);
     let big = (3.0 * total).round() as usize;
@@ -73,7 +73,9 @@ fn phase_counter_learns_to_count_and_round_trips_through_a_saved_model() {
         program: vec![pmc_describe::pipeline::Block { concept: "squat".into(), count: big, start_frame: 0, end_frame: s.num_frames(), repetitions: reps }],
         ..desc.clone()
     };
-    let lowered = pmc_describe::refine::refine_counts(&with_phase, &[], s, over.clone(), &rp).unwrap();
+    let lowers = pmc_describe::refine::RefineParams { phase_raise_only: false, ..rp.clone() };
+    assert_eq!(pmc_describe::refine::refine_counts(&with_phase, &[], s, desc.clone(), &lowers).unwrap().program[0].count, want);
+    let lowered = pmc_describe::refine::refine_counts(&with_phase, &[], s, over.clone(), &lowers).unwrap();
     assert_eq!(lowered.program[0].count, ((big as f64 + total) / 2.0).round() as usize, "phase total {total:.2}, count {big}");
     assert_eq!(pmc_describe::refine::refine_counts(&with_phase, &[], s, over.clone(), &raise).unwrap(), over);
 

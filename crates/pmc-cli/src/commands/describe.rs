@@ -128,8 +128,8 @@ pub fn run(a: Args) -> Result<()> {
 /// `pmc bench describe`: one 1800-frame sequence (RepCount videos concatenated, or simulated when
 /// the dataset is absent) written to a sequence JSON file, then, on this one thread, the best of
 /// `repeat` runs of: load the model, read the file, preprocess, extract primitives, network,
-/// prefix-beam decoding, forced alignment, count refinement with the phase step forced on every
-/// block (by default it runs only on one-block descriptions; forcing it gives the worst case).
+/// prefix-beam decoding, forced alignment, the default count refinement (its phase step runs the
+/// phase counter on every block).
 pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) -> Result<()> {
     const FRAMES: usize = 1800;
     let dir = dataset.unwrap_or_else(|| PathBuf::from("../shared/data/repcount_dev"));
@@ -156,7 +156,7 @@ pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) ->
     seq.source.name = "bench1800".into();
     let path = std::env::temp_dir().join(format!("pmc-bench-describe-{}.npy", std::process::id()));
     pmc_io::write_npy(&seq, &path)?;
-    let worst = RefineParams { phase_max_blocks: 0, ..RefineParams::default() };
+    let refine = RefineParams::default();
     // One run on a loaded model: the seconds of read + preprocessing, primitives and the rest,
     // the description and the number of units.
     let run = |m: &Model| -> Result<([f64; 3], Description, usize)> {
@@ -168,7 +168,7 @@ pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) ->
         let t2 = Instant::now();
         let units = units_for(&prep, &m.config)?;
         let t3 = Instant::now();
-        let d = describe_refined(m, &units, &prep, "bench1800", 8, Some(&worst))?;
+        let d = describe_refined(m, &units, &prep, "bench1800", 8, Some(&refine))?;
         let t4 = Instant::now();
         Ok(([(t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64(), (t4 - t3).as_secs_f64()], d, units.len()))
     };
@@ -195,7 +195,7 @@ pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) ->
         1 => String::new(),
         n => format!(", {n} committee models"),
     };
-    println!("  net+decode+align+refine {:.1} ms  (phase step forced on every block{members})", best.2[2] * 1e3);
+    println!("  net+decode+align+refine {:.1} ms  (phase step on every block{members})", best.2[2] * 1e3);
     println!("  program     {}", d.program_text(seq.fps));
     if m.num_voters() > 1 {
         // The same with the committee's first model alone (`pmc describe --single`).
