@@ -413,7 +413,7 @@ pub fn describe_refined(
     // A committee: every member describes the same units; the medoid description is kept.
     // The phase counters' input windows depend on the sequence and their settings only, so
     // members with the same settings share them.
-    let memo = PhaseInputs::default();
+    let memo = SharedWork::default();
     let mut all = std::iter::once(model)
         .chain(model.voters())
         .map(|m| describe_one(m, units, seq, name, beam, refine, &memo))
@@ -422,7 +422,7 @@ pub fn describe_refined(
     Ok(all.swap_remove(k))
 }
 
-/// One model's description: its network's decoding, then its refinement (phase inputs from `memo`).
+/// One model's description: its network's decoding, then its refinement (shared work from `memo`).
 fn describe_one(
     model: &Model,
     units: &[crate::features::Unit],
@@ -430,7 +430,7 @@ fn describe_one(
     name: &str,
     beam: usize,
     refine: Option<&RefineParams>,
-    memo: &PhaseInputs,
+    memo: &SharedWork,
 ) -> Result<Description, DescribeError> {
     let d = crate::pipeline::describe_units(model, units, name, seq.num_frames(), beam)?;
     match refine {
@@ -449,7 +449,7 @@ pub fn describe_refined_single(
     beam: usize,
     refine: Option<&RefineParams>,
 ) -> Result<Description, DescribeError> {
-    describe_one(model, units, seq, name, beam, refine, &PhaseInputs::default())
+    describe_one(model, units, seq, name, beam, refine, &SharedWork::default())
 }
 
 /// The index of the medoid of token sequences: the one with the smallest summed edit distance
@@ -463,13 +463,30 @@ pub fn medoid<T: PartialEq>(seqs: &[Vec<T>]) -> usize {
 /// One setting's phase-counter input windows: (offsets, sigma's bits, the windows).
 type PhaseWindows = (Vec<i32>, u64, std::rc::Rc<Vec<f32>>);
 
-/// Phase-counter input windows of one sequence, computed once per setting (offsets, sigma).
+/// Work the members of a committee share on one sequence under one [`RefineParams`]:
+/// phase-counter input windows (once per setting: offsets, sigma), grown territories and peak
+/// counts (once per stretch). Each entry is a pure function of its key, the sequence and the
+/// parameters, so sharing changes no result.
 #[derive(Default)]
-struct PhaseInputs(std::cell::RefCell<Vec<PhaseWindows>>);
+struct SharedWork {
+    windows: std::cell::RefCell<Vec<PhaseWindows>>,
+    grown: std::cell::RefCell<std::collections::HashMap<[usize; 4], (usize, usize)>>,
+    peaks: std::cell::RefCell<std::collections::HashMap<(usize, usize), Option<PeakCount>>>,
+}
 
-impl PhaseInputs {
+impl SharedWork {
+    /// [`grow_territory`], memoised.
+    fn grow(&self, seq: &Sequence, lo: usize, hi: usize, lo_n: usize, hi_n: usize, p: &RefineParams) -> (usize, usize) {
+        *self.grown.borrow_mut().entry([lo, hi, lo_n, hi_n]).or_insert_with(|| grow_territory(seq, lo, hi, lo_n, hi_n, p))
+    }
+
+    /// [`peak_count`], memoised.
+    fn peaks(&self, seq: &Sequence, a: usize, b: usize, p: &RefineParams) -> Option<PeakCount> {
+        self.peaks.borrow_mut().entry((a, b)).or_insert_with(|| peak_count(seq, a, b, p)).clone()
+    }
+
     fn get(&self, seq: &Sequence, c: &crate::phase::PhaseConfig) -> std::rc::Rc<Vec<f32>> {
-        let mut v = self.0.borrow_mut();
+        let mut v = self.windows.borrow_mut();
         if let Some((_, _, f)) = v.iter().find(|(o, s, _)| o == &c.offsets && *s == c.sigma.to_bits()) {
             return f.clone();
         }
@@ -488,7 +505,7 @@ pub fn refine_counts(
     desc: Description,
     p: &RefineParams,
 ) -> Result<Description, DescribeError> {
-    refine_counts_with(model, units, seq, desc, p, &PhaseInputs::default())
+    refine_counts_with(model, units, seq, desc, p, &SharedWork::default())
 }
 
 fn refine_counts_with(
@@ -497,14 +514,14 @@ fn refine_counts_with(
     seq: &Sequence,
     desc: Description,
     p: &RefineParams,
-    memo: &PhaseInputs,
+    memo: &SharedWork,
 ) -> Result<Description, DescribeError> {
     let t_n = seq.num_frames();
     if desc.program.is_empty() {
         if units.is_empty() {
             return Ok(desc);
         }
-        let pc = peak_count(seq, 0, t_n, p).filter(|pc| pc.count >= p.min_count && pc.periodicity >= p.min_periodicity);
+        let pc = memo.peaks(seq, 0, t_n, p).filter(|pc| pc.count >= p.min_count && pc.periodicity >= p.min_periodicity);
         let Some(pc) = pc else { return fill_from_phase(model, units, seq, desc, p, memo) };
         let Some((concept, score)) = posterior_concept(model, units)? else { return Ok(desc) };
         let reps: Vec<Repetition> =
@@ -525,8 +542,8 @@ fn refine_counts_with(
         let hi_n = if i + 1 == n { t_n } else { (b.end_frame + desc.program[i + 1].start_frame) / 2 };
         let ext = (p.extend * (b.end_frame - b.start_frame) as f64 / b.count.max(1) as f64).min(t_n as f64) as usize;
         let (lo, hi) = (b.start_frame.saturating_sub(ext).max(lo_n), (b.end_frame + ext).min(hi_n));
-        let (lo, hi) = grow_territory(seq, lo, hi, lo_n, hi_n, p);
-        let pc = peak_count(seq, lo, hi, p);
+        let (lo, hi) = memo.grow(seq, lo, hi, lo_n, hi_n, p);
+        let pc = memo.peaks(seq, lo, hi, p);
         match pc {
             Some(pc) if pc.count >= p.min_count && pc.count as f64 >= p.factor * b.count as f64 => {
                 let score = b.repetitions.iter().map(|r| r.score).sum::<f64>() / b.repetitions.len().max(1) as f64;
@@ -576,7 +593,7 @@ fn posterior_concept(model: &Model, units: &[crate::features::Unit]) -> Result<O
 /// description the network left empty becomes one block of [`posterior_concept`] when the phase
 /// counter counts at least one repetition (rounded) over the whole sequence; its repetitions
 /// split the active frames uniformly in phase. Otherwise `desc` stays empty.
-fn fill_from_phase(model: &Model, units: &[crate::features::Unit], seq: &Sequence, desc: Description, p: &RefineParams, memo: &PhaseInputs) -> Result<Description, DescribeError> {
+fn fill_from_phase(model: &Model, units: &[crate::features::Unit], seq: &Sequence, desc: Description, p: &RefineParams, memo: &SharedWork) -> Result<Description, DescribeError> {
     let ph = match model.phase() {
         Some(ph) if p.phase_fill_empty && p.phase_weight > 0.0 => ph,
         _ => return Ok(desc),
@@ -604,7 +621,7 @@ fn fill_from_phase(model: &Model, units: &[crate::features::Unit], seq: &Sequenc
 /// block whose count changes gets its repetitions from a uniform split of the territory's
 /// active frames in phase ([`crate::phase::phase_spans`]). Without a phase counter, or at w = 0,
 /// the blocks are returned as they are.
-fn phase_adjust(model: &Model, seq: &Sequence, blocks: Vec<(Block, (usize, usize))>, p: &RefineParams, memo: &PhaseInputs) -> Result<Vec<Block>, DescribeError> {
+fn phase_adjust(model: &Model, seq: &Sequence, blocks: Vec<(Block, (usize, usize))>, p: &RefineParams, memo: &SharedWork) -> Result<Vec<Block>, DescribeError> {
     let w = p.phase_weight;
     let ph = match model.phase() {
         Some(ph) if w > 0.0 && !blocks.is_empty() && (p.phase_max_blocks == 0 || blocks.len() <= p.phase_max_blocks) => ph,
