@@ -32,9 +32,9 @@ pub struct Args {
     /// takes the peak count; see pmc-describe's `refine`).
     #[arg(long)]
     pub no_refine: bool,
-    /// No phase step: keep the refinement's count instead of averaging it with the model's learnt
-    /// phase counter (applied by default to a description of one block; see pmc-describe's
-    /// `phase`).
+    /// No phase step: by default a block whose count the model's learnt phase counter exceeds by
+    /// 1.5x or more takes the mean of the two (it only ever raises a count; the phase count is
+    /// of the whole sequence for a one-block description; see pmc-describe's `refine`).
     #[arg(long)]
     pub no_phase: bool,
     /// With a committee model (`pmc train --committee N`, the bundled one has 3): describe with
