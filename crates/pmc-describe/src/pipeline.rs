@@ -24,6 +24,15 @@ pub struct Block {
     pub repetitions: Vec<Repetition>,
 }
 
+impl Block {
+    /// The block of `concept` made of `reps` (in order): its count and its span from the first
+    /// repetition's start to the last one's end. `None` when `reps` is empty.
+    pub fn from_repetitions(concept: String, reps: Vec<Repetition>) -> Option<Block> {
+        let (start_frame, end_frame) = (reps.first()?.start_frame, reps.last()?.end_frame);
+        Some(Block { concept, count: reps.len(), start_frame, end_frame, repetitions: reps })
+    }
+}
+
 /// The description of one sequence (the `--json` schema of `pmc describe`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Description {
@@ -113,13 +122,7 @@ pub fn tokens_to_program(
             }
             run.iter().enumerate().map(|(k, t)| Repetition { start_frame: cuts[k], end_frame: cuts[k + 1], score: t.4 }).collect()
         };
-        blocks.push(Block {
-            concept: run[0].0.clone(),
-            count: reps.len(),
-            start_frame: reps[0].start_frame,
-            end_frame: reps[reps.len() - 1].end_frame,
-            repetitions: reps,
-        });
+        blocks.extend(Block::from_repetitions(run[0].0.clone(), reps));
         i = j;
     }
     blocks

@@ -411,8 +411,8 @@ pub fn describe_refined(
         return describe_refined_single(model, units, seq, name, beam, refine);
     }
     // A committee: every member describes the same units; the medoid description is kept.
-    // The phase counters' input windows depend on the sequence and their settings only, so
-    // members with the same settings share them.
+    // Phase-counter input windows, grown territories and peak counts depend on the sequence and
+    // the settings only, so the members share them.
     let memo = SharedWork::default();
     let mut all = std::iter::once(model)
         .chain(model.voters())
@@ -485,7 +485,8 @@ impl SharedWork {
         self.peaks.borrow_mut().entry((a, b)).or_insert_with(|| peak_count(seq, a, b, p)).clone()
     }
 
-    fn get(&self, seq: &Sequence, c: &crate::phase::PhaseConfig) -> std::rc::Rc<Vec<f32>> {
+    /// [`crate::phase::window_features`] of `seq` under `c`'s offsets and sigma, memoised.
+    fn phase_windows(&self, seq: &Sequence, c: &crate::phase::PhaseConfig) -> std::rc::Rc<Vec<f32>> {
         let mut v = self.windows.borrow_mut();
         if let Some((_, _, f)) = v.iter().find(|(o, s, _)| o == &c.offsets && *s == c.sigma.to_bits()) {
             return f.clone();
@@ -526,10 +527,7 @@ fn refine_counts_with(
         let Some((concept, score)) = posterior_concept(model, units)? else { return Ok(desc) };
         let reps: Vec<Repetition> =
             spans(&pc, t_n).into_iter().map(|(s, e)| Repetition { start_frame: s, end_frame: e, score }).collect();
-        if reps.is_empty() {
-            return Ok(desc);
-        }
-        let block = Block { concept, count: reps.len(), start_frame: reps[0].start_frame, end_frame: reps[reps.len() - 1].end_frame, repetitions: reps };
+        let Some(block) = Block::from_repetitions(concept, reps) else { return Ok(desc) };
         let program = phase_adjust(model, seq, vec![(block, (0, t_n))], p, memo)?;
         return Ok(Description { program, ..desc });
     }
@@ -551,20 +549,8 @@ fn refine_counts_with(
                     .into_iter()
                     .map(|(s, e)| Repetition { start_frame: lo + s, end_frame: lo + e, score })
                     .collect();
-                if reps.is_empty() {
-                    out.push((b.clone(), (lo, hi)));
-                    continue;
-                }
-                out.push((
-                    Block {
-                        concept: b.concept.clone(),
-                        count: reps.len(),
-                        start_frame: reps[0].start_frame,
-                        end_frame: reps[reps.len() - 1].end_frame,
-                        repetitions: reps,
-                    },
-                    (lo, hi),
-                ));
+                let block = Block::from_repetitions(b.concept.clone(), reps).unwrap_or_else(|| b.clone());
+                out.push((block, (lo, hi)));
             }
             _ => out.push((b.clone(), (lo, hi))),
         }
@@ -598,7 +584,7 @@ fn fill_from_phase(model: &Model, units: &[crate::features::Unit], seq: &Sequenc
         Some(ph) if p.phase_fill_empty && p.phase_weight > 0.0 => ph,
         _ => return Ok(desc),
     };
-    let pred = ph.predict_windows(seq, &memo.get(seq, &ph.config))?;
+    let pred = ph.predict_windows(seq, &memo.phase_windows(seq, &ph.config))?;
     let (active, cum, total) = crate::phase::phase_count(&pred, 0, pred.len(), ph.config.threshold);
     let n = total.round() as usize;
     if n == 0 || active.len() < n {
@@ -609,10 +595,7 @@ fn fill_from_phase(model: &Model, units: &[crate::features::Unit], seq: &Sequenc
         .into_iter()
         .map(|(s, e)| Repetition { start_frame: s, end_frame: e, score })
         .collect();
-    if reps.is_empty() {
-        return Ok(desc);
-    }
-    let block = Block { concept, count: reps.len(), start_frame: reps[0].start_frame, end_frame: reps[reps.len() - 1].end_frame, repetitions: reps };
+    let Some(block) = Block::from_repetitions(concept, reps) else { return Ok(desc) };
     Ok(Description { program: vec![block], ..desc })
 }
 
@@ -627,7 +610,7 @@ fn phase_adjust(model: &Model, seq: &Sequence, blocks: Vec<(Block, (usize, usize
         Some(ph) if w > 0.0 && !blocks.is_empty() && (p.phase_max_blocks == 0 || blocks.len() <= p.phase_max_blocks) => ph,
         _ => return Ok(blocks.into_iter().map(|(b, _)| b).collect()),
     };
-    let pred = ph.predict_windows(seq, &memo.get(seq, &ph.config))?;
+    let pred = ph.predict_windows(seq, &memo.phase_windows(seq, &ph.config))?;
     let whole = p.phase_whole_sequence && blocks.len() == 1;
     let mut out = Vec::with_capacity(blocks.len());
     for (b, (lo, hi)) in blocks {
@@ -644,13 +627,8 @@ fn phase_adjust(model: &Model, seq: &Sequence, blocks: Vec<(Block, (usize, usize
             .into_iter()
             .map(|(s, e)| Repetition { start_frame: s, end_frame: e, score })
             .collect();
-        out.push(Block {
-            concept: b.concept,
-            count: reps.len(),
-            start_frame: reps[0].start_frame,
-            end_frame: reps[reps.len() - 1].end_frame,
-            repetitions: reps,
-        });
+        // phase_spans gives n >= 1 spans here (active.len() >= n); an empty split keeps the block.
+        out.push(Block::from_repetitions(b.concept.clone(), reps).unwrap_or(b));
     }
     Ok(out)
 }
