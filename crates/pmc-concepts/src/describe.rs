@@ -1,12 +1,10 @@
-//! Glue to `pmc-describe`: the common preprocessing, primitive extraction in that space, description
-//! and forced alignment of a known transcript, and learning a library from a labelled dataset.
+//! Concepts from labelled data: the common preprocessing and primitive extraction in that space,
+//! occurrences from annotated spans or from `pmc-describe`'s forced alignment of each transcript,
+//! and learning a library from a labelled dataset.
 
 use crate::library::{ConceptLibrary, LearnParams, Occurrence};
 use crate::{Error, Result};
-use pmc_describe::ctc::force_align;
-use pmc_describe::model::Model;
-use pmc_describe::pipeline::{model_features, tokens_to_program, Block, Description, Repetition};
-use pmc_describe::recipe::units_for;
+use pmc_describe::{Block, Describer, Description, Model, Repetition};
 use pmc_motion::{Dataset, Labels, Sequence};
 use pmc_primitives::{ConcreteProgram, ExtractParams};
 
@@ -20,39 +18,6 @@ pub fn prepare(seq: &Sequence) -> Result<Sequence> {
 /// Primitives of a prepared sequence (default extraction parameters).
 pub fn primitives(prepared: &Sequence) -> Result<ConcreteProgram> {
     Ok(pmc_primitives::extract(prepared, &ExtractParams::default())?)
-}
-
-/// Describes a sequence (any source) with a model as `pmc describe` does: CTC decoding with
-/// prefix-beam width `beam`, alignment, then the default count refinement
-/// (`pmc_describe::refine::describe_refined`).
-pub fn describe(model: &Model, seq: &Sequence, beam: usize) -> Result<Description> {
-    let prep = prepare(seq)?;
-    let units = units_for(&prep, &model.config)?;
-    let p = pmc_describe::refine::RefineParams::default();
-    Ok(pmc_describe::refine::describe_refined(model, &units, &prep, &seq.source.name, beam, Some(&p))?)
-}
-
-/// Forced alignment of a known transcript (one token per repetition) to a sequence: each
-/// repetition's frame span and score.
-pub fn align(model: &Model, seq: &Sequence, tokens: &[String]) -> Result<Description> {
-    let prep = prepare(seq)?;
-    let units = units_for(&prep, &model.config)?;
-    let labels: Vec<usize> = tokens
-        .iter()
-        .map(|t| {
-            model.config.concepts.iter().position(|c| c == t).map(|i| i + 1).ok_or_else(|| {
-                Error::Describe(format!("the model has no concept '{t}' (known: {})", model.config.concepts.join(", ")))
-            })
-        })
-        .collect::<Result<_>>()?;
-    let f = model_features(model, &units)?;
-    let (z, t, v) = model.logits(&f)?;
-    let (toks, _) = force_align(&z, t, v, &labels)?;
-    Ok(Description {
-        name: seq.source.name.clone(),
-        num_frames: seq.num_frames(),
-        program: tokens_to_program(model, &units, &toks),
-    })
 }
 
 /// A description from annotated labels (score 1 per repetition).
@@ -239,7 +204,7 @@ pub fn learn_with(
         annotated.extend(occurrences_in_spans(&prep, &name, &spans(&d), &opts.extract, true));
         if let (OccurrenceSource::Aligned, Some(m)) = (opts.source, model) {
             let toks: Vec<String> = labels.cycle_types.clone();
-            match align(m, &it.sequence, &toks) {
+            match Describer::new(m).align(&it.sequence, &toks) {
                 Ok(a) => aligned.extend(occurrences_in_spans(&prep, &name, &spans(&a), &opts.extract, false)),
                 Err(e) => log.skipped.push(format!("{name}: alignment: {e}")),
             }

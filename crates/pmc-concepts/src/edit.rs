@@ -22,7 +22,7 @@ use crate::library::ConceptLibrary;
 use crate::program::{BlockSpec, Program, MAX_COUNT};
 use crate::synth::{nearest_real_pose, real_pose, sample_pose, sample_relative, Builder, OutRepetition, StartPose, SynthOptions, Synthesis};
 use crate::{dist, Error, Result};
-use pmc_describe::pipeline::Description;
+use pmc_describe::Description;
 use pmc_motion::Layout;
 use pmc_primitives::{ConcreteProgram, Primitive};
 use rand::SeedableRng;

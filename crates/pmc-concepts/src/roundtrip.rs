@@ -10,7 +10,7 @@ use crate::library::ConceptLibrary;
 use crate::program::{BlockSpec, Program};
 use crate::synth::{max_frame_step, synthesize, SynthOptions};
 use crate::{Error, Result};
-use pmc_describe::pipeline::Description;
+use pmc_describe::Description;
 use pmc_motion::Sequence;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

@@ -5,7 +5,7 @@ use pmc_concepts::describe::{faces_left, learn_with, occurrences_in_spans, prepa
 use pmc_concepts::library::{extent, mean_repetition};
 use pmc_concepts::roundtrip::{random_program, run, RoundTripOptions};
 use pmc_concepts::{max_frame_step, synthesize, ConceptLibrary, Fallback, LearnParams, Program, SynthOptions};
-use pmc_describe::pipeline::{Block, Description, Repetition};
+use pmc_describe::{Block, Description, Repetition};
 use pmc_motion::Dataset;
 use pmc_primitives::ExtractParams;
 use rand::SeedableRng;

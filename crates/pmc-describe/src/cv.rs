@@ -1,7 +1,7 @@
 //! Cross-validated evaluation of the description recipe (used by `pmc eval describe`):
 //! class-agnostic counting MAE / OBO and exercise accuracy on held-out videos; SeqAcc, NormED and
-//! localisation mAP@0.3/0.5/0.7 on mixes built from each validation fold; the raw-frame network
-//! and the training-free periodicity counter as baselines.
+//! localisation mAP@0.3/0.5/0.7 on mixes built from each validation fold; the raw-frame network,
+//! the learnt phase counter alone and the training-free periodicity counter as baselines.
 //!
 //! Counting rule: a video's count is the number of repetitions of its program after the count
 //! refinement ([`crate::refine`]; `model_ctc_only` in the report: the decoded tokens alone) and its
@@ -10,10 +10,11 @@
 
 use crate::metrics::{edit_distance, map_per_concept, Detection};
 use crate::model::{InputKind, Model};
-use crate::refine::{describe_refined, RefineParams};
-use crate::recipe::{build_cache, train_recipe, units_for, Cached, RecipeParams};
+use crate::recipe::{build_cache, train_recipe, Cached, RecipeParams};
+use crate::signal::{flat_frames, periodicity_count};
 use crate::train::{annotated_cycles, make_mix, Video};
-use crate::{majority, periodicity_count, DescribeError};
+use crate::metrics::majority;
+use crate::{DescribeError, Describer};
 use pmc_motion::{Labels, Sequence};
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -30,7 +31,8 @@ pub struct CvOptions {
     pub folds: usize,
     /// Mixes built from each validation fold.
     pub eval_mixes: usize,
-    /// Also the periodicity counter (and, with `raw_frames`, the raw-frame network).
+    /// Also the periodicity counter and the phase counter alone (and, with `raw_frames`, the
+    /// raw-frame network).
     pub baselines: bool,
     /// The raw-frame network as a baseline (only with `baselines`).
     pub raw_frames: bool,
@@ -38,9 +40,6 @@ pub struct CvOptions {
     pub seed: u64,
     /// Log one line per training epoch.
     pub verbose: bool,
-    /// Further refinement settings evaluated on the same trained models, reported under their
-    /// names beside `model` (which uses `RefineParams::default()`).
-    pub refine_variants: Vec<(String, RefineParams)>,
     /// Extra training videos per fold, built from that fold's training videos only (the model
     /// variant only; the raw-frame baseline trains on the real videos). The last
     /// `RecipeParams::val_extra` of them are early-stopping videos.
@@ -56,7 +55,6 @@ impl std::fmt::Debug for CvOptions {
             .field("raw_frames", &self.raw_frames)
             .field("seed", &self.seed)
             .field("verbose", &self.verbose)
-            .field("refine_variants", &self.refine_variants)
             .field("extra", &self.extra.is_some())
             .finish()
     }
@@ -84,16 +82,9 @@ fn gt_dets(seq: usize, l: &Labels) -> Vec<Detection> {
         .collect()
 }
 
-/// Description of a prepared sequence: CTC, then the count refinement unless `refine` is `None`.
-fn describe_prepared(model: &Model, seq: &Sequence, refine: Option<&RefineParams>) -> Result<(Vec<crate::features::Unit>, crate::pipeline::Description), DescribeError> {
-    let u = units_for(seq, &model.config)?;
-    let d = describe_refined(model, &u, seq, "", 8, refine)?;
-    Ok((u, d))
-}
-
-fn eval_model(model: &Model, held: &[Video], mixes: &[(Sequence, Labels)], acc: &mut Acc, refine: Option<&RefineParams>) -> Result<(), DescribeError> {
+fn eval_model(describer: &Describer, held: &[Video], mixes: &[(Sequence, Labels)], acc: &mut Acc) -> Result<(), DescribeError> {
     for v in held {
-        let (_, d) = describe_prepared(model, v.seq, refine)?;
+        let d = describer.describe_prepared(v.seq)?;
         let toks = d.tokens();
         let id = acc.videos.len();
         let exact = toks == v.labels.cycle_types;
@@ -107,7 +98,7 @@ fn eval_model(model: &Model, held: &[Video], mixes: &[(Sequence, Labels)], acc: 
         acc.gts.extend(gt_dets(id, v.labels));
     }
     for (s, l) in mixes {
-        let (_, d) = describe_prepared(model, s, refine)?;
+        let d = describer.describe_prepared(s)?;
         let id = acc.mixes.len();
         for b in &d.program {
             for r in &b.repetitions {
@@ -202,7 +193,7 @@ fn pose_stats(s: &Sequence) -> Vec<f64> {
 pub fn evaluate_model(model: &Model, videos: &[(Sequence, Labels)]) -> Result<serde_json::Value, DescribeError> {
     let held: Vec<Video> = videos.iter().map(|(s, l)| Video { seq: s, labels: l }).collect();
     let mut acc = Acc::default();
-    eval_model(model, &held, &[], &mut acc, Some(&RefineParams::default()))?;
+    eval_model(&Describer::new(model), &held, &[], &mut acc)?;
     Ok(summarise(&acc))
 }
 
@@ -218,7 +209,7 @@ pub fn cross_validate(
         return Err(DescribeError::Input(format!("folds must be in 2..={}", videos.len())));
     }
     let mut report = serde_json::json!({"class_agnostic": true,
-        "counting_rule": "count = number of repetitions of the refined program (decoded tokens; a block takes the pose signal's peak count when that is >= 2x its tokens, then the mean of its count and the learnt phase counter's count (of the whole sequence for a one-block program, else of the block's territory) when that is >= 1.5x larger, see refine); exercise = majority token; model_no_phase = the refinement without the phase counter; model_phase_lowers = the previous default (phase step on one-block programs only, lowering counts too); model_phase_all_lowers = on every block, lowering too; model_phase_one_block = raising, one-block programs only; model_fill_empty = model_phase_one_block with RefineParams::phase_fill_empty; model_ctc_only = without the refinement"});
+        "counting_rule": "count = number of repetitions of the refined program (decoded tokens; a block takes the pose signal's peak count when that is >= 2x its tokens, then the mean of its count and the learnt phase counter's count (of the whole sequence for a one-block program, else of the block's territory) when that is >= 1.5x larger, see refine); exercise = majority token; model_single = a committee's first model alone (pmc describe --single); model_no_phase = without the phase step (--no-phase); model_ctc_only = without the refinement (--no-refine); phase_only = the phase counter alone on the whole video, exercise from the network"});
     let mut rng = ChaCha8Rng::seed_from_u64(o.seed ^ 0xf01d);
     let mut idx: Vec<usize> = (0..videos.len()).collect();
     idx.shuffle(&mut rng);
@@ -285,34 +276,25 @@ pub fn cross_validate(
             })?;
             train_s.push(serde_json::json!({"variant": name, "fold": fold, "seconds": rep.seconds, "rounds": rep.rounds, "best_epochs": rep.best_epochs}));
             log(&format!("fold {fold} {name}: trained in {:.1} s, rounds {:?}, best epochs {:?}", rep.seconds, rep.rounds, rep.best_epochs));
-            eval_model(&model, &held, &mixes, accs.entry(name.to_string()).or_default(), Some(&RefineParams::default()))?;
+            let describer = Describer::new(&model);
+            eval_model(&describer, &held, &mixes, accs.entry(name.to_string()).or_default())?;
             if vi == 0 && model.num_voters() > 1 {
                 // A committee's first member alone (the model `committee = 1` would train).
-                eval_model(&model.without_voters()?, &held, &mixes, accs.entry("model_single".to_string()).or_default(), Some(&RefineParams::default()))?;
+                let single = model.without_voters()?;
+                eval_model(&Describer::new(&single), &held, &mixes, accs.entry("model_single".to_string()).or_default())?;
             }
             if vi == 0 {
-                // The network's own counts, without the refinement (for the report).
+                // The network's own counts, without the refinement, and the refinement without
+                // its phase step.
                 let ctc = accs.entry("model_ctc_only".to_string()).or_default();
-                eval_model(&model, &held, &mixes, ctc, None)?;
+                eval_model(&describer.clone().refinement(None), &held, &mixes, ctc)?;
                 // The network's exercise per held-out video, in `held` order (for `phase_only`).
                 let exercises: Vec<String> = ctc.videos[ctc.videos.len() - held.len()..].iter().map(|x| x.2.clone()).collect();
-                // Other refinement settings on the same model: without the phase step, with it on
-                // every block, and any the caller asks for.
-                let mut settings: Vec<(String, RefineParams)> = Vec::new();
                 if model.phase().is_some() {
-                    settings.push(("model_no_phase".into(), RefineParams { phase_weight: 0.0, ..RefineParams::default() }));
-                    // The previous default: the phase step on one-block programs, lowering too.
-                    settings.push(("model_phase_lowers".into(), RefineParams { phase_raise_only: false, phase_max_blocks: 1, ..RefineParams::default() }));
-                    settings.push(("model_phase_all_lowers".into(), RefineParams { phase_raise_only: false, ..RefineParams::default() }));
-                    settings.push(("model_phase_one_block".into(), RefineParams { phase_max_blocks: 1, ..RefineParams::default() }));
-                    settings.push(("model_fill_empty".into(), RefineParams { phase_fill_empty: true, phase_max_blocks: 1, ..RefineParams::default() }));
-                }
-                settings.extend(o.refine_variants.iter().cloned());
-                for (vname, rp) in &settings {
-                    eval_model(&model, &held, &mixes, accs.entry(vname.clone()).or_default(), Some(rp))?;
+                    eval_model(&describer.clone().without_phase(), &held, &mixes, accs.entry("model_no_phase".to_string()).or_default())?;
                 }
                 // The phase counter alone on each whole video (exercise from the network).
-                if let Some(ph) = model.phase() {
+                if let (Some(ph), true) = (model.phase(), o.baselines) {
                     let a = accs.entry("phase_only".to_string()).or_default();
                     for (v, ex) in held.iter().zip(exercises) {
                         let pred = ph.predict(v.seq)?;
@@ -340,7 +322,7 @@ pub fn cross_validate(
                     .min_by(|a, b| a.1.total_cmp(&b.1))
                     .map(|x| x.0.clone())
                     .unwrap_or_default();
-                let cnt = periodicity_count(&crate::refine::flat_frames(v.seq, 0, v.seq.num_frames()), v.seq.num_joints() * 2, 8);
+                let cnt = periodicity_count(&flat_frames(v.seq, 0, v.seq.num_frames()), v.seq.num_joints() * 2, 8);
                 let exact = pred == v.labels.exercise && cnt == v.labels.count;
                 period.videos.push((v.labels.exercise.clone(), v.labels.count, pred, cnt, exact));
             }
@@ -364,7 +346,7 @@ pub fn cross_validate(
 pub fn table(report: &serde_json::Value) -> String {
     let mut s = String::new();
     s += &format!("{:<22} {:>6} {:>6} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}\n", "variant", "MAE", "OBO", "ExAcc", "SeqAcc", "NormED", "mAP.3", "mAP.5", "mAP.7");
-    let fixed = ["model", "model_single", "model_no_phase", "model_phase_lowers", "model_phase_all_lowers", "model_phase_one_block", "model_fill_empty", "phase_only", "model_ctc_only", "raw_frames", "periodicity"];
+    let fixed = ["model", "model_single", "model_no_phase", "phase_only", "model_ctc_only", "raw_frames", "periodicity"];
     let mut names: Vec<&str> = fixed.to_vec();
     if let Some(o) = report.as_object() {
         names.extend(o.iter().filter(|(k, v)| !fixed.contains(&k.as_str()) && v.get("overall").is_some()).map(|(k, _)| k.as_str()));

@@ -105,6 +105,15 @@ pub fn map_per_concept(dets: &[Detection], gts: &[Detection], thrs: &[f64]) -> B
         .collect()
 }
 
+/// Majority concept of a token list (ties: the first to reach the maximum in sorted order).
+pub fn majority(tokens: &[String]) -> Option<String> {
+    let mut m = std::collections::BTreeMap::new();
+    for t in tokens {
+        *m.entry(t.clone()).or_insert(0usize) += 1;
+    }
+    m.into_iter().max_by(|a, b| a.1.cmp(&b.1).then(b.0.cmp(&a.0))).map(|x| x.0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

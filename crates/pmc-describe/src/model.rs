@@ -1,9 +1,12 @@
 //! The description network (candle, CPU): per-unit encoder, temporal context over a window of WS
 //! units, and outputs over blank + concepts at the 2K - 1 positions (K units, K - 1 boundaries).
 
-use crate::features::{FeatureNorm, DIM};
+use crate::features::{FeatureNorm, Unit, DIM};
+use crate::tensor::{checked_var, detached_copy, me};
 use crate::DescribeError;
-use candle_core::{DType, Device, Tensor, Var};
+use candle_core::{Device, Tensor, Var};
+use pmc_motion::Sequence;
+use pmc_primitives::ExtractParams;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -31,6 +34,21 @@ pub enum InputKind {
     Frames,
 }
 
+impl InputKind {
+    /// Units of a prepared (canonical) sequence; primitives are extracted with `ep`.
+    pub fn units(self, seq: &Sequence, ep: &ExtractParams) -> Result<Vec<Unit>, DescribeError> {
+        let u = match self {
+            InputKind::Fixed(n) => crate::features::fixed_units(seq, n),
+            InputKind::Frames => crate::features::frames_as_units(seq),
+            InputKind::Primitives => crate::features::primitive_units(seq, ep)?,
+        };
+        if u.is_empty() {
+            return Err(DescribeError::Input("sequence too short for any unit".into()));
+        }
+        Ok(u)
+    }
+}
+
 pub const CONFIG_FORMAT: &str = "pmc-describe-model";
 
 /// Everything needed to rebuild a model besides its weights (saved as config.json).
@@ -53,10 +71,6 @@ pub struct ModelConfig {
     /// Free-form notes (training data, seed, command).
     #[serde(default)]
     pub notes: BTreeMap<String, serde_json::Value>,
-    /// Networks in the model (an ensemble when > 1): all share this config; their output
-    /// probabilities are averaged. Member i > 0's tensors are saved with the prefix `member{i}.`.
-    #[serde(default = "one")]
-    pub members: usize,
     /// The learnt phase counter's hyper-parameters when the model has one ([`crate::phase`]);
     /// its tensors are saved with the prefix `phase.`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -67,10 +81,6 @@ pub struct ModelConfig {
     /// saved with the prefix `voter{k}.`. Empty for a single model (and absent from its file).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub voters: Vec<ModelConfig>,
-}
-
-fn one() -> usize {
-    1
 }
 
 impl ModelConfig {
@@ -86,49 +96,27 @@ impl ModelConfig {
             norm,
             extract: None,
             notes: BTreeMap::new(),
-            members: 1,
             phase: None,
             voters: Vec::new(),
         }
     }
 
     /// Records the extraction parameters (primitive input).
-    pub fn with_extract(mut self, p: &pmc_primitives::ExtractParams) -> Self {
+    pub fn with_extract(mut self, p: &ExtractParams) -> Self {
         self.extract = serde_json::to_value(p).ok();
         self
     }
 
-    /// The saved extraction parameters. Fields a newer `ExtractParams` has and the saved ones lack
-    /// take their value in [`pmc_primitives::ExtractParams::unsaved_baseline`] (off for every knob
-    /// added later, so a model keeps the primitives it was trained on when defaults change);
-    /// every saved field is used as saved. Primitive models without saved parameters are an error.
-    pub fn extract_params(&self) -> Result<pmc_primitives::ExtractParams, DescribeError> {
+    /// The saved extraction parameters ([`ExtractParams::from_saved`]: fields the saved set lacks
+    /// take their value in [`ExtractParams::unsaved_baseline`], so a model keeps the primitives it
+    /// was trained on when defaults change; a set that uses a removed option is refused).
+    /// Primitive models without saved parameters are an error.
+    pub fn extract_params(&self) -> Result<ExtractParams, DescribeError> {
         let saved = self
             .extract
             .as_ref()
             .ok_or_else(|| DescribeError::Model("primitive model has no saved extraction parameters".into()))?;
-        let mut base = serde_json::to_value(pmc_primitives::ExtractParams::unsaved_baseline())
-            .map_err(|e| DescribeError::Model(e.to_string()))?;
-        fn merge(a: &mut serde_json::Value, b: &serde_json::Value) {
-            match (a, b) {
-                (serde_json::Value::Object(a), serde_json::Value::Object(b)) => {
-                    for (k, v) in b {
-                        match a.get_mut(k) {
-                            Some(x) => merge(x, v),
-                            None => {
-                                a.insert(k.clone(), v.clone());
-                            }
-                        }
-                    }
-                }
-                (a, b) => *a = b.clone(),
-            }
-        }
-        merge(&mut base, saved);
-        let p: pmc_primitives::ExtractParams =
-            serde_json::from_value(base).map_err(|e| DescribeError::Model(format!("saved extraction parameters: {e}")))?;
-        p.validate().map_err(|e| DescribeError::Model(format!("saved extraction parameters: {e}")))?;
-        Ok(p)
+        ExtractParams::from_saved(saved).map_err(|e| DescribeError::Model(e.to_string()))
     }
 
     pub fn num_symbols(&self) -> usize {
@@ -141,9 +129,6 @@ impl ModelConfig {
         }
         if self.concepts.is_empty() {
             return Err(DescribeError::Model("config lists no concepts".into()));
-        }
-        if !(1..=64).contains(&self.members) {
-            return Err(DescribeError::Model(format!("config has {} members, expected 1..=64", self.members)));
         }
         if self.ws == 0 || self.ws % 2 == 0 || self.ws > 99 {
             return Err(DescribeError::Model(format!("window size {} must be odd, 1..99", self.ws)));
@@ -158,41 +143,12 @@ impl ModelConfig {
     }
 }
 
-pub(crate) fn me(e: candle_core::Error) -> DescribeError {
-    DescribeError::Model(e.to_string())
-}
-
-/// Fresh variables holding copies of `params`' values (no shared storage, no autograd history).
-pub(crate) fn detached_copy(params: &BTreeMap<String, Var>) -> Result<BTreeMap<String, Var>, DescribeError> {
-    params.iter().map(|(k, v)| Ok((k.clone(), Var::from_tensor(&v.as_tensor().copy().map_err(me)?).map_err(me)?))).collect()
-}
-
-/// The saved tensor `name` as an f32 variable: present, of `shape`, all values finite (else a
-/// one-line error naming the tensor).
-pub(crate) fn checked_var(
-    tensors: &std::collections::HashMap<String, Tensor>,
-    name: &str,
-    shape: &[usize],
-) -> Result<Var, DescribeError> {
-    let t = tensors.get(name).ok_or_else(|| DescribeError::Model(format!("weights lack tensor '{name}'")))?;
-    if t.dims() != shape {
-        return Err(DescribeError::Model(format!("tensor '{name}' has shape {:?}, expected {shape:?}", t.dims())));
-    }
-    let t = t.to_dtype(DType::F32).map_err(me)?;
-    let vals: Vec<f32> = t.flatten_all().map_err(me)?.to_vec1().map_err(me)?;
-    if vals.iter().any(|v| !v.is_finite()) {
-        return Err(DescribeError::Model(format!("tensor '{name}' has non-finite values")));
-    }
-    Var::from_tensor(&t).map_err(me)
-}
-
-/// The network: named parameters plus its config; an ensemble holds its other members too.
+/// The network: named parameters plus its config, its phase counter and a committee's further
+/// voters.
 pub struct Model {
     pub config: ModelConfig,
     params: BTreeMap<String, Var>,
     device: Device,
-    /// Members 1.. of an ensemble (each a single network with `members == 1`).
-    extra: Vec<Model>,
     /// The learnt phase counter (present exactly when `config.phase` is).
     phase: Option<crate::phase::PhaseCounter>,
     /// A committee's further voters (present exactly as `config.voters`).
@@ -234,9 +190,6 @@ impl Model {
     /// A freshly initialised model (Xavier-uniform weights from ChaCha8 with `seed`, zero biases).
     pub fn init(config: ModelConfig, seed: u64) -> Result<Model, DescribeError> {
         config.validate()?;
-        if config.members != 1 {
-            return Err(DescribeError::Model("init builds one network (members = 1); see Model::ensemble".into()));
-        }
         let device = Device::Cpu;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut params = BTreeMap::new();
@@ -256,26 +209,7 @@ impl Model {
             let t = Tensor::from_vec(data, shape.as_slice(), &device).map_err(me)?;
             params.insert(name, Var::from_tensor(&t).map_err(me)?);
         }
-        Ok(Model { config, params, device, extra: Vec::new(), phase: None, voters: Vec::new() })
-    }
-
-    /// An ensemble of trained networks of one config (concepts, features, normalisation and
-    /// extraction must agree; notes are taken from the first). One network is returned as it is.
-    pub fn ensemble(mut first: Model, rest: Vec<Model>) -> Result<Model, DescribeError> {
-        let key = |c: &ModelConfig| {
-            let mut c = c.clone();
-            c.notes.clear();
-            c.members = 1;
-            c
-        };
-        for m in &rest {
-            if key(&m.config) != key(&first.config) || !m.extra.is_empty() {
-                return Err(DescribeError::Model("ensemble members must be single networks of one config".into()));
-            }
-        }
-        first.config.members = 1 + rest.len();
-        first.extra = rest;
-        Ok(first)
+        Ok(Model { config, params, device, phase: None, voters: Vec::new() })
     }
 
     /// Attaches a trained phase counter (recorded in the config).
@@ -290,13 +224,11 @@ impl Model {
         self.phase.as_ref()
     }
 
-    /// Number of networks (1 for a single model).
-    pub fn num_members(&self) -> usize {
-        1 + self.extra.len()
-    }
-
     /// Rebuilds a model from config JSON text and safetensors bytes, checking every shape.
     pub fn from_bytes(config_json: &str, weights: &[u8]) -> Result<Model, DescribeError> {
+        let value: serde_json::Value =
+            serde_json::from_str(config_json).map_err(|e| DescribeError::Model(format!("config.json: {e}")))?;
+        refuse_ensembles(&value)?;
         let config: ModelConfig =
             serde_json::from_str(config_json).map_err(|e| DescribeError::Model(format!("config.json: {e}")))?;
         let device = Device::Cpu;
@@ -311,13 +243,6 @@ impl Model {
         let device = Device::Cpu;
         // The voters' configs come back from the loaded voters (`with_voters`).
         let voter_configs = std::mem::take(&mut config.voters);
-        let mut single = config.clone();
-        single.members = 1;
-        let mut extra = Vec::new();
-        for i in 1..config.members {
-            let params = Self::params_from(&single, tensors, &format!("member{i}."))?;
-            extra.push(Model { config: single.clone(), params, device: device.clone(), extra: Vec::new(), phase: None, voters: Vec::new() });
-        }
         let params = Self::params_from(&config, tensors, "")?;
         let phase = match &config.phase {
             Some(pc) => Some(crate::phase::PhaseCounter::from_tensors(pc.clone(), crate::features::J, tensors)?),
@@ -334,13 +259,13 @@ impl Model {
             let v = Self::from_tensor_map(vc, &sub).map_err(|e| DescribeError::Model(format!("voter {}: {e}", k + 1)))?;
             voters.push(v);
         }
-        let model = Model { config, params, device, extra, phase, voters: Vec::new() };
+        let model = Model { config, params, device, phase, voters: Vec::new() };
         model.with_voters(voters)
     }
 
     /// A committee: `first` and the `rest` each describe a sequence and the description with
     /// the smallest summed token edit distance to the others is taken (the medoid; ties go to the
-    /// earliest member), see [`crate::refine::describe_refined`]. The members must be single
+    /// earliest member), see [`crate::Describer`]. The members must be single
     /// models (no voters of their own) of the same concepts, input kind and extraction; each
     /// keeps its own network, feature normalisation and phase counter. No `rest`: `first` as it is.
     pub fn committee(first: Model, rest: Vec<Model>) -> Result<Model, DescribeError> {
@@ -381,9 +306,8 @@ impl Model {
     /// A detached copy of everything but the voters (its config still lists them).
     fn snapshot_single(&self) -> Result<Model, DescribeError> {
         let params = detached_copy(&self.params)?;
-        let extra = self.extra.iter().map(|m| m.snapshot()).collect::<Result<Vec<_>, _>>()?;
         let phase = self.phase.as_ref().map(|p| p.snapshot()).transpose()?;
-        Ok(Model { config: self.config.clone(), params, device: self.device.clone(), extra, phase, voters: Vec::new() })
+        Ok(Model { config: self.config.clone(), params, device: self.device.clone(), phase, voters: Vec::new() })
     }
 
     /// A committee's further voters (empty for a single model).
@@ -433,14 +357,11 @@ impl Model {
         Ok(())
     }
 
-    /// Every tensor to save: the network, ensemble members (`member{i}.`), the phase counter
+    /// Every tensor to save: the network, the phase counter
     /// (`phase.`) and each committee voter's own (`voter{k}.`).
     fn tensor_map(&self) -> std::collections::HashMap<String, Tensor> {
         let mut map: std::collections::HashMap<String, Tensor> =
             self.params.iter().map(|(k, v)| (k.clone(), v.as_tensor().clone())).collect();
-        for (i, m) in self.extra.iter().enumerate() {
-            map.extend(m.params.iter().map(|(k, v)| (format!("member{}.{k}", i + 1), v.as_tensor().clone())));
-        }
         if let Some(ph) = &self.phase {
             map.extend(ph.tensors());
         }
@@ -542,27 +463,40 @@ impl Model {
     }
 
     /// Logits as a row-major Vec (2K - 1) x V.
-    ///
-    /// For an ensemble: the log of the members' averaged output probabilities (valid logits: a
-    /// softmax of them gives the averaged distribution back).
     pub fn logits(&self, feats: &[f32]) -> Result<(Vec<f32>, usize, usize), DescribeError> {
         let x = self.input_tensor(feats)?;
         let y = self.forward(&x, None)?;
         let (t, v) = y.dims2().map_err(me)?;
         let data: Vec<f32> = y.flatten_all().map_err(me)?.to_vec1().map_err(me)?;
-        if self.extra.is_empty() {
-            return Ok((data, t, v));
-        }
-        let mut p: Vec<f64> = crate::ctc::log_softmax(&data, t, v).into_iter().map(f64::exp).collect();
-        for m in &self.extra {
-            let y = m.forward(&x, None)?;
-            let d: Vec<f32> = y.flatten_all().map_err(me)?.to_vec1().map_err(me)?;
-            for (a, b) in p.iter_mut().zip(crate::ctc::log_softmax(&d, t, v)) {
-                *a += b.exp();
-            }
-        }
-        let n = self.num_members() as f64;
-        Ok((p.into_iter().map(|q| (q / n).max(1e-30).ln() as f32).collect(), t, v))
+        Ok((data, t, v))
+    }
+
+    /// Units of a prepared sequence as the model reads them (primitives with its saved
+    /// extraction parameters).
+    pub fn units(&self, prep: &Sequence) -> Result<Vec<Unit>, DescribeError> {
+        let ep = if self.config.input == InputKind::Primitives { self.config.extract_params()? } else { ExtractParams::default() };
+        self.config.input.units(prep, &ep)
+    }
+
+    /// Unit features normalised as the network was trained on them.
+    pub fn features(&self, units: &[Unit]) -> Result<Vec<f32>, DescribeError> {
+        let mut f = crate::features::unit_features(units)?;
+        self.config.norm.apply(&mut f);
+        Ok(f)
+    }
+
+    /// Label symbols (1-based concept indices) of concept names; an unknown name is an error
+    /// listing the known ones.
+    pub fn labels(&self, tokens: &[String]) -> Result<Vec<usize>, DescribeError> {
+        let c = &self.config.concepts;
+        tokens
+            .iter()
+            .map(|t| {
+                c.iter().position(|x| x == t).map(|i| i + 1).ok_or_else(|| {
+                    DescribeError::Input(format!("the model has no concept '{t}' (known: {})", c.join(", ")))
+                })
+            })
+            .collect()
     }
 
     /// A dropout mask (K x hidden) with keep probability 1 - p, scaled by 1 / (1 - p).
@@ -578,11 +512,20 @@ impl Model {
     }
 }
 
-/// Sum over rows of `logits * grad` (grad treated as a constant): backpropagating it gives
-/// `grad` as the gradient of the logits, so an externally computed loss gradient enters autograd.
-pub fn surrogate(logits: &Tensor, grad: &[f64]) -> Result<Tensor, DescribeError> {
-    let g: Vec<f32> = grad.iter().map(|&x| x as f32).collect();
-    let gt = Tensor::from_vec(g, logits.shape(), logits.device()).map_err(me)?;
-    logits.mul(&gt).map_err(me)?.sum_all().map_err(me)
+/// Models saved with `"members": N > 1` (an ensemble whose networks' probabilities were averaged,
+/// a variant pmc no longer has) are refused; `"members": 1` (a single network) loads as before.
+fn refuse_ensembles(config: &serde_json::Value) -> Result<(), DescribeError> {
+    let voters = config.get("voters").and_then(|v| v.as_array()).into_iter().flatten();
+    for c in std::iter::once(config).chain(voters) {
+        match c.get("members") {
+            None => {}
+            Some(m) if m.as_u64() == Some(1) => {}
+            Some(m) => {
+                return Err(DescribeError::Model(format!(
+                    "config.json: an ensemble of {m} networks, which this version of pmc cannot describe with; retrain the model (a committee: pmc train --committee N)"
+                )))
+            }
+        }
+    }
+    Ok(())
 }
-

@@ -14,7 +14,7 @@
 //! annotated repetitions, with their left-right mirrors; seeded initialisation, shuffling and
 //! input noise; a fixed number of epochs (no early stopping).
 
-use crate::model::me;
+use crate::tensor::me;
 use crate::DescribeError;
 use candle_core::{Device, Tensor, Var};
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
@@ -126,7 +126,7 @@ impl PhaseCounter {
         Self::validate(&config)?;
         let mut params = BTreeMap::new();
         for (name, shape) in Self::shapes(&config, Self::input_dim(&config, joints)) {
-            let v = crate::model::checked_var(tensors, &format!("{PREFIX}{name}"), &shape)?;
+            let v = crate::tensor::checked_var(tensors, &format!("{PREFIX}{name}"), &shape)?;
             params.insert(name, v);
         }
         Ok(PhaseCounter { config, params })
@@ -139,7 +139,7 @@ impl PhaseCounter {
 
     /// A detached deep copy.
     pub fn snapshot(&self) -> Result<PhaseCounter, DescribeError> {
-        Ok(PhaseCounter { config: self.config.clone(), params: crate::model::detached_copy(&self.params)? })
+        Ok(PhaseCounter { config: self.config.clone(), params: crate::tensor::detached_copy(&self.params)? })
     }
 
     fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {
@@ -172,7 +172,7 @@ impl PhaseCounter {
         }
         let x = Tensor::from_slice(f, (t_n, d_in), &Device::Cpu).map_err(me)?;
         let y: Vec<f32> = self.forward(&x).and_then(|y| y.flatten_all()).and_then(|y| y.to_vec1()).map_err(me)?;
-        let s = crate::refine::smooth_signal(&y, 2, self.config.sigma);
+        let s = crate::signal::smooth_signal(&y, 2, self.config.sigma);
         Ok(s.chunks(2).map(|c| [c[0], c[1]]).collect())
     }
 }
@@ -183,7 +183,7 @@ impl PhaseCounter {
 pub fn window_features(seq: &Sequence, c: &PhaseConfig) -> Vec<f32> {
     let t_n = seq.num_frames();
     let d = seq.num_joints() * 2;
-    let x = crate::refine::smooth_centre(&crate::refine::flat_frames(seq, 0, t_n), d, c.sigma);
+    let x = crate::signal::smooth_centre(&crate::signal::flat_frames(seq, 0, t_n), d, c.sigma);
     let sd = (0..d)
         .map(|k| ((0..t_n).map(|t| x[t * d + k].powi(2)).sum::<f64>() / t_n.max(1) as f64).sqrt())
         .sum::<f64>()

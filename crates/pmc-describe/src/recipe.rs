@@ -12,9 +12,9 @@
 //!   early-stopping loss improves.
 
 use crate::ctc::force_align;
-use crate::features::{fixed_units, frames_as_units, mirror, primitive_units, resample, unit_features, Unit, DIM};
+use crate::features::{mirror, resample, unit_features, Unit, DIM};
 use crate::model::{Context, InputKind, Model, ModelConfig};
-use crate::pipeline::tokens_to_program;
+use crate::describer::tokens_to_program;
 use crate::train::{train_epochs, EpochLog, Example, TrainParams};
 use crate::DescribeError;
 use pmc_motion::{Labels, Sequence};
@@ -22,26 +22,6 @@ use pmc_primitives::ExtractParams;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-
-/// Units of a prepared (canonical) sequence for an input kind.
-pub fn units_of_kind(seq: &Sequence, kind: InputKind, ep: &ExtractParams) -> Result<Vec<Unit>, DescribeError> {
-    let u = match kind {
-        InputKind::Fixed(n) => fixed_units(seq, n),
-        InputKind::Frames => frames_as_units(seq),
-        InputKind::Primitives => primitive_units(seq, ep)?,
-    };
-    if u.is_empty() {
-        return Err(DescribeError::Input("sequence too short for any unit".into()));
-    }
-    Ok(u)
-}
-
-/// Units of a prepared sequence as the model expects them (primitives with the model's saved
-/// extraction parameters).
-pub fn units_for(seq: &Sequence, cfg: &ModelConfig) -> Result<Vec<Unit>, DescribeError> {
-    let ep = if cfg.input == InputKind::Primitives { cfg.extract_params()? } else { ExtractParams::default() };
-    units_of_kind(seq, cfg.input, &ep)
-}
 
 /// Augmentation settings.
 #[derive(Clone, Debug)]
@@ -133,7 +113,7 @@ pub fn build_cache(
                 let base = if m { mirror(s) } else { s.clone() };
                 for &f in &factors {
                     let seq = resample(&base, f);
-                    let u = units_of_kind(&seq, kind, ep)?;
+                    let u = kind.units(&seq, ep)?;
                     variants.push(Variant {
                         factor: seq.num_frames() as f64 / s.num_frames().max(1) as f64,
                         mirrored: m,
@@ -269,11 +249,6 @@ pub struct RecipeParams {
     pub val_fraction: f64,
     pub train: TrainParams,
     pub seed: u64,
-    /// Members of the trained ensemble (>= 1): networks trained alike from different seeds whose
-    /// output probabilities are averaged at describe time. Default 1: over three fold seeds of
-    /// the 5-fold CV, 3 members lowered the mean MAE (0.460 -> 0.420) but also OBO (0.333 ->
-    /// 0.283) and mAP, at three times the training and network time.
-    pub ensemble: usize,
     /// Members of a trained committee (>= 1; see [`Model::committee`]): complete models (network,
     /// feature normalisation, phase counter) trained by this recipe with seeds `seed`, `seed` +
     /// D, `seed` + 2D, ... (D a fixed odd constant), so each has its own early-stopping split,
@@ -309,7 +284,6 @@ impl Default for RecipeParams {
             val_fraction: 0.15,
             train: TrainParams::default(),
             seed: 0,
-            ensemble: 1,
             committee: 1,
             phase: Some(crate::phase::PhaseConfig::default()),
             train_only: 0,
@@ -478,58 +452,46 @@ pub fn train_recipe(
         cache_seconds,
         phase_seconds: 0.0,
     };
-    // Ensemble members share the split, the examples' annotations and the normalisation; each has
-    // its own initialisation, example draws and shuffling (member 0 uses exactly `p.seed`).
     let items = items_with(&known);
-    let mut members = Vec::with_capacity(p.ensemble.max(1));
-    for m in 0..p.ensemble.max(1) as u64 {
-        let off = m.wrapping_mul(1_000_003);
-        let ms = p.seed.wrapping_add(off);
-        let mut model = Model::init(cfg.clone(), ms)?;
-        let mut tp = p.train.clone();
-        tp.seed = p.train.seed.wrapping_add(off);
-        let mut erng = ChaCha8Rng::seed_from_u64(ms ^ 0xe90c);
-        let tag0 = if p.ensemble > 1 { format!("member {m} round 0") } else { "round 0".to_string() };
-        let r0 = train_epochs(
-            &mut model,
-            &mut |_| epoch_examples(&items, cache, concepts, &p.augment, &mut erng),
-            &val,
-            &tp,
-            &mut |l| progress(&tag0, l),
-        )?;
-        report.rounds.push((0, r0.best_val_loss, 0));
-        report.best_epochs.push(r0.best_epoch);
-        let mut best_val = r0.best_val_loss;
-        if p.singles_per_concept.is_some() {
-            for round in 1..=p.self_train_rounds {
-                let pseudo = pseudo_label(&model, videos, &tr_i, cache, concepts, &known)?;
-                let n_pseudo: usize = pseudo.iter().map(|x| x.len()).sum();
-                let items = items_with(&pseudo);
-                let mut cand = model.snapshot()?;
-                tp.seed = p.train.seed.wrapping_add(off).wrapping_add(round as u64);
-                let tag = if p.ensemble > 1 { format!("member {m} round {round}") } else { format!("round {round}") };
-                let mut erng = ChaCha8Rng::seed_from_u64(ms ^ 0xe90c ^ round as u64);
-                let r = train_epochs(
-                    &mut cand,
-                    &mut |_| epoch_examples(&items, cache, concepts, &p.augment, &mut erng),
-                    &val,
-                    &tp,
-                    &mut |l| progress(&tag, l),
-                )?;
-                report.rounds.push((round, r.best_val_loss, n_pseudo));
-                report.best_epochs.push(r.best_epoch);
-                if r.best_val_loss < best_val {
-                    best_val = r.best_val_loss;
-                    model = cand;
-                } else {
-                    break;
-                }
+    let mut model = Model::init(cfg, p.seed)?;
+    let mut tp = p.train.clone();
+    let mut erng = ChaCha8Rng::seed_from_u64(p.seed ^ 0xe90c);
+    let r0 = train_epochs(
+        &mut model,
+        &mut |_| epoch_examples(&items, cache, concepts, &p.augment, &mut erng),
+        &val,
+        &tp,
+        &mut |l| progress("round 0", l),
+    )?;
+    report.rounds.push((0, r0.best_val_loss, 0));
+    report.best_epochs.push(r0.best_epoch);
+    let mut best_val = r0.best_val_loss;
+    if p.singles_per_concept.is_some() {
+        for round in 1..=p.self_train_rounds {
+            let pseudo = pseudo_label(&model, videos, &tr_i, cache, concepts, &known)?;
+            let n_pseudo: usize = pseudo.iter().map(|x| x.len()).sum();
+            let items = items_with(&pseudo);
+            let mut cand = model.snapshot()?;
+            tp.seed = p.train.seed.wrapping_add(round as u64);
+            let tag = format!("round {round}");
+            let mut erng = ChaCha8Rng::seed_from_u64(p.seed ^ 0xe90c ^ round as u64);
+            let r = train_epochs(
+                &mut cand,
+                &mut |_| epoch_examples(&items, cache, concepts, &p.augment, &mut erng),
+                &val,
+                &tp,
+                &mut |l| progress(&tag, l),
+            )?;
+            report.rounds.push((round, r.best_val_loss, n_pseudo));
+            report.best_epochs.push(r.best_epoch);
+            if r.best_val_loss < best_val {
+                best_val = r.best_val_loss;
+                model = cand;
+            } else {
+                break;
             }
         }
-        members.push(model);
     }
-    let first = members.remove(0);
-    let mut model = Model::ensemble(first, members)?;
     if let (Some(pc), None) = (&p.phase, p.singles_per_concept) {
         let t0 = std::time::Instant::now();
         let mut pc = pc.clone();

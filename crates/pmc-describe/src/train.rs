@@ -4,7 +4,8 @@
 
 use crate::ctc::{ctc_loss, min_positions};
 use crate::features::{unit_features, FeatureNorm, Unit};
-use crate::model::{surrogate, Model};
+use crate::model::Model;
+use crate::tensor::surrogate;
 use crate::DescribeError;
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use pmc_motion::{Labels, Sequence};

@@ -1,12 +1,12 @@
 //! Committees: every member describes the sequence and the medoid description (smallest summed
-//! token edit distance to the others) is kept; members are saved in one file under `voter{k}.`
+//! token edit distance to the others; the rule itself is unit-tested in `describer.rs`) is kept; members are saved in one file under `voter{k}.`
 //! prefixes and load back identically; a committee's first member is exactly the model a
 //! one-member recipe trains.
 
 use pmc_describe::features::{self, fixed_units, FeatureNorm, DIM};
 use pmc_describe::model::{Context, InputKind, Model, ModelConfig};
 use pmc_describe::recipe::{train_recipe, Augment, RecipeParams};
-use pmc_describe::refine::{describe_refined, describe_refined_single, medoid, RefineParams};
+use pmc_describe::Describer;
 use pmc_describe::train::TrainParams;
 use pmc_sim::{simulate_dataset, SimConfig};
 
@@ -23,30 +23,11 @@ fn sim(n: usize, seed: u64) -> Vec<(pmc_motion::Sequence, pmc_motion::Labels)> {
 }
 
 #[test]
-fn medoid_is_the_median_count_and_the_majority_concept() {
-    let rep = |c: &str, n: usize| vec![c.to_string(); n];
-    // One concept: the median count (3, 5, 4 -> the 4).
-    assert_eq!(medoid(&[rep("a", 3), rep("a", 5), rep("a", 4)]), 2);
-    // Two members agree on the concept, the third has a count between theirs: the concept wins.
-    assert_eq!(medoid(&[rep("s", 5), rep("s", 7), rep("b", 6)]), 0);
-    // Ties go to the earliest; one member is itself; none gives 0.
-    assert_eq!(medoid(&[rep("a", 2), rep("a", 4)]), 0);
-    assert_eq!(medoid(&[rep("a", 2)]), 0);
-    assert_eq!(medoid::<String>(&[]), 0);
-    // Order matters: a two-block description between two others.
-    let ab = [rep("a", 3), rep("b", 2)].concat();
-    let ba = [rep("b", 2), rep("a", 3)].concat();
-    assert_eq!(medoid(&[ba.clone(), ab.clone(), ab.clone()]), 1);
-}
-
-#[test]
 fn committee_keeps_the_medoid_of_its_members_descriptions_and_round_trips() {
     let members: Vec<Model> = (0..3).map(|s| Model::init(cfg(&["a", "b", "c"]), 10 + s).unwrap()).collect();
     let (seq, _) = sim(1, 3).remove(0);
     let units = fixed_units(&seq, 8);
-    let refine = RefineParams::default();
-    let each: Vec<_> =
-        members.iter().map(|m| describe_refined_single(m, &units, &seq, "x", 8, Some(&refine)).unwrap()).collect();
+    let each: Vec<_> = members.iter().map(|m| Describer::new(m).describe_units(&seq, &units).unwrap()).collect();
     let toks: Vec<Vec<String>> = each.iter().map(|d| d.tokens()).collect();
     assert!(toks.iter().any(|t| t != &toks[0]), "the members should disagree somewhere: {toks:?}");
     // The medoid by brute force.
@@ -57,19 +38,19 @@ fn committee_keeps_the_medoid_of_its_members_descriptions_and_round_trips() {
     let com = Model::committee(first, it.collect()).unwrap();
     assert_eq!(com.num_voters(), 3);
     assert_eq!(com.config.voters.len(), 2);
-    let d = describe_refined(&com, &units, &seq, "x", 8, Some(&refine)).unwrap();
+    let d = Describer::new(&com).describe_units(&seq, &units).unwrap();
     assert_eq!(d, each[want]);
     // The first member alone is the first model's description.
     let single = com.without_voters().unwrap();
     assert_eq!(single.num_voters(), 1);
     assert!(single.config.voters.is_empty());
-    assert_eq!(describe_refined(&single, &units, &seq, "x", 8, Some(&refine)).unwrap(), each[0]);
+    assert_eq!(Describer::new(&single).describe_units(&seq, &units).unwrap(), each[0]);
     // Saved in one file; loaded back, every member and the committee's choice are identical.
     let dir = std::env::temp_dir().join(format!("pmc-committee-test-{}", std::process::id()));
     com.save_dir(&dir).unwrap();
     let back = Model::load_dir(&dir).unwrap();
     assert_eq!(back.num_voters(), 3);
-    assert_eq!(describe_refined(&back, &units, &seq, "x", 8, Some(&refine)).unwrap(), d);
+    assert_eq!(Describer::new(&back).describe_units(&seq, &units).unwrap(), d);
     for (a, b) in back.voters().iter().zip(com.voters()) {
         let f = vec![0.25f32; 5 * DIM];
         assert_eq!(a.logits(&f).unwrap(), b.logits(&f).unwrap());

@@ -3,7 +3,7 @@
 
 use pmc_describe::features::{Unit, J};
 use pmc_describe::model::{Context, InputKind, Model, ModelConfig};
-use pmc_describe::pipeline::describe_units;
+use pmc_describe::Describer;
 use pmc_describe::train::{example, fit_norm, train, TrainParams};
 use pmc_primitives::ExtractParams;
 use rand::{Rng, SeedableRng};
@@ -90,7 +90,7 @@ fn tiny_model_learns_to_count() {
     assert!(rep.best_val_loss < rep.epochs[0].val_loss);
     let mut exact = 0;
     for (u, t) in &te {
-        let d = describe_units(&model, u, "t", u.last().unwrap().end_frame, 8).unwrap();
+        let d = Describer::new(&model).decode(u, "t", u.last().unwrap().end_frame).unwrap();
         if d.tokens() == *t {
             exact += 1;
         }
@@ -105,14 +105,14 @@ fn tiny_model_learns_to_count() {
     let cfg2 = model.config.clone();
     let mut m2 = Model::init(cfg2, 1).unwrap();
     train(&mut m2, &tr_ex, &va_ex, &p, &mut |_| {}).unwrap();
-    let (z1, _, _) = model.logits(&pmc_describe::pipeline::model_features(&model, &te[0].0).unwrap()).unwrap();
-    let (z2, _, _) = m2.logits(&pmc_describe::pipeline::model_features(&m2, &te[0].0).unwrap()).unwrap();
+    let (z1, _, _) = model.logits(&model.features(&te[0].0).unwrap()).unwrap();
+    let (z2, _, _) = m2.logits(&m2.features(&te[0].0).unwrap()).unwrap();
     assert_eq!(z1, z2);
     // Save / load round trip gives the same outputs.
     let dir = std::env::temp_dir().join(format!("pmc-describe-test-{}", std::process::id()));
     model.save_dir(&dir).unwrap();
     let m3 = Model::load_dir(&dir).unwrap();
-    let (z3, _, _) = m3.logits(&pmc_describe::pipeline::model_features(&m3, &te[0].0).unwrap()).unwrap();
+    let (z3, _, _) = m3.logits(&m3.features(&te[0].0).unwrap()).unwrap();
     assert_eq!(z1, z3);
     // Corrupt weights, missing files, bad config.
     std::fs::write(dir.join("model.safetensors"), b"not a safetensors file").unwrap();
@@ -131,9 +131,9 @@ fn attention_context_runs_and_bad_features_are_errors() {
     let e = example(&u, &t, &concepts()).unwrap();
     let cfg = ModelConfig::new(concepts(), 3, 16, Context::Attention, InputKind::Primitives, fit_norm(&[e])).with_extract(&ExtractParams::default());
     let model = Model::init(cfg, 0).unwrap();
-    let d = describe_units(&model, &u, "x", 100, 4).unwrap();
+    let d = Describer::new(&model).beam(4).decode(&u, "x", 100).unwrap();
     assert_eq!(d.num_frames, 100);
-    assert!(describe_units(&model, &[], "x", 0, 4).is_err());
+    assert!(Describer::new(&model).beam(4).decode(&[], "x", 0).is_err());
     assert!(model.logits(&[1.0; 5]).is_err());
     assert!(example(&u, &["nope".to_string()], &concepts()).is_err());
     let mut bad = ModelConfig::new(concepts(), 4, 16, Context::Conv, InputKind::Primitives, model.config.norm.clone()).with_extract(&ExtractParams::default());

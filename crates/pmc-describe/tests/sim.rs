@@ -3,9 +3,10 @@
 //! describes held-out single- and multi-exercise sequences.
 
 use pmc_describe::model::Context;
-use pmc_describe::recipe::{train_recipe, units_for, Augment, RecipeParams};
+use pmc_describe::recipe::{train_recipe, Augment, RecipeParams};
 use pmc_describe::train::TrainParams;
-use pmc_describe::{features, majority, pipeline::describe_units};
+use pmc_describe::metrics::majority;
+use pmc_describe::{features, Describer};
 use pmc_sim::{simulate_dataset, SimConfig};
 
 fn prepared(n: usize, multi: f64, seed: u64) -> Vec<(pmc_motion::Sequence, pmc_motion::Labels)> {
@@ -39,7 +40,7 @@ fn recipe_learns_to_count_simulated_exercises() {
     assert_eq!(model.config.extract_params().unwrap(), p.extract);
     let (mut err, mut exact, mut right_ex) = (0.0, 0, 0);
     for (s, l) in &test {
-        let d = describe_units(&model, &units_for(s, &model.config).unwrap(), "t", s.num_frames(), 8).unwrap();
+        let d = Describer::new(&model).decode(&model.units(s).unwrap(), "t", s.num_frames()).unwrap();
         let toks = d.tokens();
         err += (toks.len() as f64 - l.count as f64).abs() / l.count as f64;
         exact += usize::from(toks == l.cycle_types);

@@ -1,8 +1,8 @@
 //! Measures extraction on a RepCount-layout dataset for a grid of parameters.
 //!
-//! `cargo run --release -p pmc-primitives --example sweep -- DATASET [lambda,min,max,speed_weight,iters,clean,dp_sigma,speed_sigma,min_dev,minor_w,len_exp,cap,minima]...`
+//! `cargo run --release -p pmc-primitives --example sweep -- DATASET [lambda,min,max,speed_weight,iters,clean]...`
 //! A set may also (or only) hold `name=value` items after the positional ones: lambda, min, max,
-//! sw, minor, lenexp, cap, minima, prior, prior_len, anchored (0/1) (e.g. `prior=0.5,prior_len=8`).
+//! sw, iters, clean (0/1), speed_sigma, min_dev, prior, anchored (0/1) (e.g. `prior=8,anchored=0`).
 //! With no parameter sets it measures the defaults. `baseline` measures plain cubic fits on fixed
 //! 8-frame pieces (the reference numbers).
 
@@ -32,9 +32,10 @@ fn main() {
     for s in sets {
         let mut p = ExtractParams::default();
         if s != "default" {
-            // Positional values first, then any `name=value` (prior, prior_len, lambda, ...).
+            // Positional values first, then any `name=value` (prior, lambda, ...).
             let (pos, named): (Vec<&str>, Vec<&str>) = s.split(',').partition(|x| !x.contains('='));
             let v: Vec<f64> = pos.iter().map(|x| x.parse().expect("number")).collect();
+            assert!(v.len() <= 6, "at most 6 positional values (lambda,min,max,speed_weight,iters,clean), got {s}; use name=value for the others");
             let v = if v.is_empty() { vec![p.lambda, p.min_len as f64, p.max_len as f64] } else { v };
             p.lambda = v[0];
             p.min_len = v[1] as usize;
@@ -42,13 +43,6 @@ fn main() {
             if v.len() > 3 { p.speed_weight = v[3]; }
             if v.len() > 4 { p.robust_iters = v[4] as usize; }
             if v.len() > 5 { p.clean.enabled = v[5] != 0.0; }
-            if v.len() > 6 { p.dp_smooth_sigma = v[6]; }
-            if v.len() > 7 { p.speed_sigma = v[7]; }
-            if v.len() > 8 { p.clean.min_dev = v[8]; }
-            if v.len() > 9 { p.dp_minor_weight = v[9]; }
-            if v.len() > 10 { p.length_exponent = v[10]; }
-            if v.len() > 11 { p.period_prims = v[11]; }
-            if v.len() > 12 { p.minima_bonus = v[12]; }
             for kv in named {
                 let (k, x) = kv.split_once('=').unwrap();
                 let x: f64 = x.parse().expect("number");
@@ -57,12 +51,11 @@ fn main() {
                     "min" => p.min_len = x as usize,
                     "max" => p.max_len = x as usize,
                     "sw" => p.speed_weight = x,
-                    "minor" => p.dp_minor_weight = x,
-                    "lenexp" => p.length_exponent = x,
-                    "cap" => p.period_prims = x,
-                    "minima" => p.minima_bonus = x,
+                    "iters" => p.robust_iters = x as usize,
+                    "clean" => p.clean.enabled = x != 0.0,
+                    "speed_sigma" => p.speed_sigma = x,
+                    "min_dev" => p.clean.min_dev = x,
                     "prior" => p.period_prior = x,
-                    "prior_len" => p.period_prior_len = x,
                     "anchored" => p.period_prior_anchored = x != 0.0,
                     _ => panic!("unknown parameter {k}"),
                 }

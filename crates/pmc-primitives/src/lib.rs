@@ -58,9 +58,10 @@ pub enum Error {
     Motion(#[from] MotionError),
 }
 
-/// Parameters of [`extract`]. `Default` holds the measured defaults (see the README for the sweep
-/// that justifies them); [`ExtractParams::validate`] is run by `extract`, so invalid values are
-/// reported as [`Error::InvalidParams`] and never produce a program.
+/// Parameters of [`extract`]. `Default` is the recommended setting (the crate README's results
+/// say why); [`ExtractParams::validate`] is run by `extract`, so invalid values are reported as
+/// [`Error::InvalidParams`] and never produce a program. A saved parameter set (a model's config)
+/// is read back with [`ExtractParams::from_saved`].
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ExtractParams {
     /// Cost per primitive, in squared canonical units (summed over joints, axes and frames).
@@ -77,42 +78,16 @@ pub struct ExtractParams {
     pub speed_weight: f64,
     /// Glitch repair before segmentation and fitting.
     pub clean: CleanParams,
-    /// Standard deviation (frames) of the Gaussian smoothing applied to the DP's input only (the
-    /// final fit uses the unsmoothed cleaned input). 0 = none.
-    pub dp_smooth_sigma: f64,
     /// Standard deviation (frames) of the Gaussian smoothing of the positions the speed signal of
     /// `speed_weight` is computed from (per-frame normalisation jitter makes raw speeds noisy).
     pub speed_sigma: f64,
-    /// Weight, in the DP's segment cost and in the speed signal, of the joints that are not one of
-    /// the major body joints (shoulders, elbows, wrists, hips, knees, ankles; see [`major_joints`]):
-    /// 1 = every joint counts alike, 0 = boundaries are chosen on the major joints alone (the
-    /// final fit always uses every joint). Face, hand and foot landmarks are noisy in pose data.
-    pub dp_minor_weight: f64,
-    /// Duration normalisation of the DP's fit error: a primitive of m samples costs
-    /// `fit_error * (10 / m)^length_exponent + lambda`, so with 1 the cost of a stretch of motion
-    /// does not grow with how slowly it is performed (a slow repetition is not cut into more
-    /// primitives than a fast one of the same shape). 0 = plain summed squared error.
-    pub length_exponent: f64,
-    /// Cap on primitives per period of the motion (0 = off): when the sequence is periodic
-    /// ([`estimate_period`], P frames) and the DP at `lambda` gives more than
-    /// `period_prims * T / P` primitives, lambda is raised (x1.4 per step, at most 8 steps) until
-    /// it does not. Fast repetitive motion then keeps a stable few primitives per repetition.
-    pub period_prims: f64,
-    /// Discount, as a fraction of lambda, of a boundary at a turning point (a frame whose
-    /// smoothed speed is the lowest within +-3 frames). 0 = off; `minima_bonus + speed_weight`
-    /// must be < 1 so that every primitive still costs something.
-    pub minima_bonus: f64,
     /// Period-aware length prior (0 = off): when the sequence is periodic ([`estimate_period`],
-    /// P frames), m primitives per period are chosen (see `period_prior_len`) and every segment
-    /// of n frames costs `period_prior * lambda * ((n - P / m) / (P / m))^2` extra, so the
-    /// segments of one sequence have similar lengths, commensurate with its repetitions.
+    /// P frames), m primitives per period are chosen (the count per period of the DP without the
+    /// prior, rounded, and kept so that P / m lies in [min_len, max_len]) and every segment of n
+    /// frames costs `period_prior * lambda * ((n - P / m) / (P / m))^2` extra, so the segments of
+    /// one sequence have similar lengths, commensurate with its repetitions.
     #[serde(default)]
     pub period_prior: f64,
-    /// How the prior's m is chosen: 0 = the count per period of the DP without the prior,
-    /// rounded; > 0 = `round(P / period_prior_len)` (a typical primitive length in frames).
-    /// m is kept so that P / m lies in [min_len, max_len].
-    #[serde(default)]
-    pub period_prior_len: f64,
     /// Phase of the prior: false = uniform (t / P, so the prior is one towards length P / m);
     /// true = anchored on the cycles of the motion ([`estimate_phase`]), so a slower or faster
     /// repetition gets proportionally longer or shorter segments: the prior then asks each
@@ -132,14 +107,8 @@ impl Default for ExtractParams {
             min_len: 4,
             max_len: 30,
             speed_weight: 0.3,
-            dp_smooth_sigma: 0.0,
             speed_sigma: 2.0,
-            dp_minor_weight: 1.0,
-            length_exponent: 0.0,
-            period_prims: 0.0,
-            minima_bonus: 0.0,
             period_prior: 32.0,
-            period_prior_len: 0.0,
             period_prior_anchored: true,
             clean: CleanParams::default(),
             robust_iters: 5,
@@ -149,14 +118,15 @@ impl Default for ExtractParams {
 }
 
 impl ExtractParams {
-    /// The measured setting that meets every repcount_dev target of the issue at once (README,
-    /// third sweep): lambda 17000 and the anchored period prior at 32. It is the default.
+    /// The default setting: lambda 17000 and the anchored period prior at weight 32, which makes
+    /// a periodic motion's repetitions get the same number of primitives more often.
     pub fn with_period_prior() -> ExtractParams {
         ExtractParams::default()
     }
 
-    /// The defaults before the period prior (lambda 20000, no prior): the first released setting,
-    /// which the first description models were trained with.
+    /// The default setting without the period prior, at lambda 20000: the setting of description
+    /// models trained without the prior, such as the bundled one (`pmc primitives
+    /// --no-period-prior`).
     pub fn without_period_prior() -> ExtractParams {
         ExtractParams { lambda: 20000.0, period_prior: 0.0, ..ExtractParams::default() }
     }
@@ -168,6 +138,55 @@ impl ExtractParams {
     /// must be added here in its off state.
     pub fn unsaved_baseline() -> ExtractParams {
         ExtractParams { period_prior: 0.0, ..ExtractParams::default() }
+    }
+
+    /// Reads a saved parameter set (the JSON object a model's config stores) back:
+    ///
+    /// 1. The keys of [`REMOVED_OPTIONS`], options earlier versions had, are accepted only at
+    ///    the value that switched them off (which is what extraction does without them); any
+    ///    other value is an [`Error::InvalidParams`] naming the key, since this version cannot
+    ///    reproduce the primitives such a model was trained on.
+    /// 2. Fields the set lacks are completed from [`ExtractParams::unsaved_baseline`] (saved
+    ///    objects merged over the baseline's recursively, so a partial `clean` is completed too),
+    ///    never from today's defaults.
+    /// 3. The result is [`ExtractParams::validate`]d.
+    ///
+    /// Other unknown keys are ignored, as plain deserialisation does.
+    pub fn from_saved(saved: &serde_json::Value) -> Result<ExtractParams, Error> {
+        let obj = saved.as_object().ok_or_else(|| {
+            Error::Json(format!("saved extraction parameters must be a JSON object, got {}", json_kind(saved)))
+        })?;
+        let mut saved = obj.clone();
+        for (key, off) in REMOVED_OPTIONS {
+            if let Some(v) = saved.remove(key) {
+                if v.as_f64() != Some(off) {
+                    return Err(Error::InvalidParams(format!(
+                        "saved extraction parameters set `{key}` = {v}, an option pmc no longer has; retrain the model with this version"
+                    )));
+                }
+            }
+        }
+        let mut base = serde_json::to_value(ExtractParams::unsaved_baseline()).map_err(|e| Error::Json(e.to_string()))?;
+        fn merge(a: &mut serde_json::Value, b: &serde_json::Value) {
+            match (a, b) {
+                (serde_json::Value::Object(a), serde_json::Value::Object(b)) => {
+                    for (k, v) in b {
+                        match a.get_mut(k) {
+                            Some(x) => merge(x, v),
+                            None => {
+                                a.insert(k.clone(), v.clone());
+                            }
+                        }
+                    }
+                }
+                (a, b) => *a = b.clone(),
+            }
+        }
+        merge(&mut base, &serde_json::Value::Object(saved));
+        let p: ExtractParams =
+            serde_json::from_value(base).map_err(|e| Error::Json(format!("saved extraction parameters: {e}")))?;
+        p.validate()?;
+        Ok(p)
     }
 
     pub fn with_lambda(mut self, lambda: f64) -> Self {
@@ -198,29 +217,11 @@ impl ExtractParams {
         if !(self.speed_weight.is_finite() && (0.0..1.0).contains(&self.speed_weight)) {
             return bad(format!("speed_weight must be in [0, 1), got {}", self.speed_weight));
         }
-        if !(self.dp_smooth_sigma.is_finite() && (0.0..=50.0).contains(&self.dp_smooth_sigma)) {
-            return bad(format!("dp_smooth_sigma must be in [0, 50], got {}", self.dp_smooth_sigma));
-        }
         if !(self.speed_sigma.is_finite() && (0.0..=50.0).contains(&self.speed_sigma)) {
             return bad(format!("speed_sigma must be in [0, 50], got {}", self.speed_sigma));
         }
-        if !(self.dp_minor_weight.is_finite() && (0.0..=1.0).contains(&self.dp_minor_weight)) {
-            return bad(format!("dp_minor_weight must be in [0, 1], got {}", self.dp_minor_weight));
-        }
-        if !(self.length_exponent.is_finite() && (0.0..=2.0).contains(&self.length_exponent)) {
-            return bad(format!("length_exponent must be in [0, 2], got {}", self.length_exponent));
-        }
-        if !(self.period_prims.is_finite() && self.period_prims >= 0.0) {
-            return bad(format!("period_prims must be finite and >= 0, got {}", self.period_prims));
-        }
-        if !(self.minima_bonus.is_finite() && self.minima_bonus >= 0.0 && self.minima_bonus + self.speed_weight < 1.0) {
-            return bad(format!("minima_bonus must be >= 0 with minima_bonus + speed_weight < 1, got {}", self.minima_bonus));
-        }
         if !(self.period_prior.is_finite() && self.period_prior >= 0.0) {
             return bad(format!("period_prior must be finite and >= 0, got {}", self.period_prior));
-        }
-        if !(self.period_prior_len.is_finite() && self.period_prior_len >= 0.0) {
-            return bad(format!("period_prior_len must be finite and >= 0 (0 = from the DP's count), got {}", self.period_prior_len));
         }
         if self.robust_iters > 100 {
             return bad(format!("robust_iters must be <= 100, got {}", self.robust_iters));
@@ -244,8 +245,28 @@ impl ExtractParams {
     }
 }
 
-/// Reference sample count of [`ExtractParams::length_exponent`] (the scale is 1 at 10 samples).
-pub const LENGTH_REF: f64 = 10.0;
+/// Options earlier versions of [`ExtractParams`] had, with the value that switched each off:
+/// saved parameter sets may hold them at that value ([`ExtractParams::from_saved`]).
+pub const REMOVED_OPTIONS: [(&str, f64); 6] = [
+    ("dp_smooth_sigma", 0.0),
+    ("dp_minor_weight", 1.0),
+    ("length_exponent", 0.0),
+    ("period_prims", 0.0),
+    ("minima_bonus", 0.0),
+    ("period_prior_len", 0.0),
+];
+
+/// How a JSON value is named in an error message.
+fn json_kind(v: &serde_json::Value) -> &'static str {
+    match v {
+        serde_json::Value::Null => "null",
+        serde_json::Value::Bool(_) => "a boolean",
+        serde_json::Value::Number(_) => "a number",
+        serde_json::Value::String(_) => "a string",
+        serde_json::Value::Array(_) => "an array",
+        serde_json::Value::Object(_) => "an object",
+    }
+}
 
 /// An extraction with everything needed to measure and draw it.
 #[derive(Clone, Debug)]
@@ -284,13 +305,6 @@ fn major_or_all(layout: pmc_motion::Layout, j: usize) -> Vec<usize> {
 
 /// Hysteresis of the cycle anchors of [`estimate_phase`], in standard deviations of the signal.
 const ANCHOR_HYSTERESIS: f64 = 0.3;
-
-/// Half-width of the window in which a turning point's speed is the lowest.
-const MINIMA_HALF_WINDOW: usize = 3;
-
-/// Growth of lambda per step of the period cap, and the most steps taken.
-const PERIOD_FACTOR: f64 = 1.4;
-const PERIOD_STEPS: usize = 8;
 
 /// The dominant period (frames) of a sequence's motion from the normalised autocorrelation of
 /// the mean-centred positions of `joints`: the first local maximum over lags 8..=min(T/2, 300)
@@ -526,25 +540,8 @@ pub fn cycle_anchors(xy: &[[f64; 2]], j: usize, joints: &[usize], period: f64) -
     anchors
 }
 
-/// Per-joint weights of the DP cost: 1 for the major joints, `minor` for the others (all 1 if the
-/// layout has no major joint).
-fn dp_joint_weights(layout: pmc_motion::Layout, j: usize, minor: f64) -> Vec<f64> {
-    let major = major_joints(layout);
-    if major.is_empty() || minor >= 1.0 {
-        return vec![1.0; j];
-    }
-    let mut w = vec![minor; j];
-    for m in major {
-        if m < j {
-            w[m] = 1.0;
-        }
-    }
-    w
-}
-
-/// Weighted mean joint speed per frame (central differences, one-sided at the ends).
-fn joint_speed(xy: &[[f64; 2]], j: usize, w: &[f64]) -> Vec<f64> {
-    let wsum: f64 = w.iter().sum();
+/// Mean joint speed per frame (central differences, one-sided at the ends).
+fn joint_speed(xy: &[[f64; 2]], j: usize) -> Vec<f64> {
     let t_n = xy.len() / j;
     (0..t_n)
         .map(|t| {
@@ -555,10 +552,10 @@ fn joint_speed(xy: &[[f64; 2]], j: usize, w: &[f64]) -> Vec<f64> {
             let s: f64 = (0..j)
                 .map(|jj| {
                     let (p, q) = (xy[a * j + jj], xy[b * j + jj]);
-                    w[jj] * ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt()
+                    ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt()
                 })
                 .sum();
-            s / (wsum * (b - a) as f64)
+            s / (j as f64 * (b - a) as f64)
         })
         .collect()
 }
@@ -570,7 +567,8 @@ pub fn extract_detailed(seq: &Sequence, params: &ExtractParams) -> Result<Extrac
 
 /// [`extract_detailed`] with the period prior's phase taken from known cycles [s, e) (e.g.
 /// labelled repetitions: +1 per cycle, linear within one, held in gaps) instead of estimated;
-/// only matters when `period_prior > 0`. It measures how far a perfect phase would go.
+/// only matters when `period_prior > 0`. It exists to measure how much a perfect phase would
+/// help; it needs labels, so it cannot replace the estimate.
 pub fn extract_detailed_with_cycles(seq: &Sequence, params: &ExtractParams, cycles: &[(usize, usize)]) -> Result<Extraction, Error> {
     extract_impl(seq, params, Some(cycles))
 }
@@ -637,20 +635,13 @@ fn extract_impl(seq: &Sequence, params: &ExtractParams, oracle_cycles: Option<&[
         .with_fps(seq.fps)
         .with_source(seq.source.clone());
     let xy = cleaned.positions();
-    let smoothed = (params.dp_smooth_sigma > 0.0).then(|| pmc_motion::preprocess::smooth(&cleaned, params.dp_smooth_sigma));
-    let dp_xy = smoothed.as_ref().map_or(xy, |s| s.positions());
 
-    // DP input: the joints with non-zero weight, scaled by sqrt(weight) (squared error x weight).
-    let jw = dp_joint_weights(seq.layout(), j, params.dp_minor_weight);
-    let dp_cols: Vec<(usize, f64)> = jw.iter().enumerate().filter(|(_, &w)| w > 0.0).map(|(k, &w)| (k, w.sqrt())).collect();
-    let flat: Vec<f64> = dp_xy
-        .chunks_exact(j)
-        .flat_map(|f| dp_cols.iter().flat_map(move |&(k, s)| [s * f[k][0], s * f[k][1]]))
-        .collect();
+    // DP input: every joint's coordinates, frame-major.
+    let flat: Vec<f64> = xy.iter().flat_map(|p| [p[0], p[1]]).collect();
     // Boundary cost per unit of lambda.
-    let unit_bc: Option<Vec<f64>> = (params.speed_weight > 0.0 || params.minima_bonus > 0.0).then(|| {
+    let unit_bc: Option<Vec<f64>> = (params.speed_weight > 0.0).then(|| {
         let sm = (params.speed_sigma > 0.0).then(|| pmc_motion::preprocess::smooth(&cleaned, params.speed_sigma));
-        let sp = joint_speed(sm.as_ref().map_or(xy, |s| s.positions()), j, &jw);
+        let sp = joint_speed(sm.as_ref().map_or(xy, |s| s.positions()), j);
         let mut sorted = sp.clone();
         sorted.sort_by(|a, b| a.total_cmp(b));
         let med = sorted[sorted.len() / 2];
@@ -658,15 +649,6 @@ fn extract_impl(seq: &Sequence, params: &ExtractParams, oracle_cycles: Option<&[
         // median speed costs nothing, faster ones cost up to 2 x `scale`.
         let mut bc: Vec<f64> =
             sp.iter().map(|s| if med > 1e-12 { params.speed_weight * ((s / med).min(3.0) - 1.0) } else { 0.0 }).collect();
-        if params.minima_bonus > 0.0 {
-            // Turning points: frames whose speed is the lowest within +-MINIMA_HALF_WINDOW frames.
-            for t in 0..sp.len() {
-                let (lo, hi) = (t.saturating_sub(MINIMA_HALF_WINDOW), (t + MINIMA_HALF_WINDOW + 1).min(sp.len()));
-                if (lo..hi).all(|u| sp[u] > sp[t] || (sp[u] == sp[t] && u >= t)) {
-                    bc[t] -= params.minima_bonus;
-                }
-            }
-        }
         bc.push(0.0);
         bc
     });
@@ -677,20 +659,16 @@ fn extract_impl(seq: &Sequence, params: &ExtractParams, oracle_cycles: Option<&[
             min_len: params.min_len,
             max_len: params.max_len,
             boundary_cost: bc.as_deref(),
-            length_exponent: params.length_exponent,
-            length_ref: LENGTH_REF,
             phase,
             phase_weight: params.period_prior * lambda,
         };
-        segment::segment(&flat, 2 * dp_cols.len(), &opt).ok_or(Error::NoSegmentation {
+        segment::segment(&flat, 2 * j, &opt).ok_or(Error::NoSegmentation {
             frames: t_n,
             min_len: params.min_len,
             max_len: params.max_len,
         })
     };
-    let period = (params.period_prims > 0.0 || params.period_prior > 0.0)
-        .then(|| estimate_period(xy, j, &major_or_all(seq.layout(), j)))
-        .flatten();
+    let period = (params.period_prior > 0.0).then(|| estimate_period(xy, j, &major_or_all(seq.layout(), j))).flatten();
     // The motion's phase in repetitions (+1 per period), if the prior is on and there is one.
     let cycle_phase: Option<Vec<f64>> = if params.period_prior <= 0.0 {
         None
@@ -704,37 +682,16 @@ fn extract_impl(seq: &Sequence, params: &ExtractParams, oracle_cycles: Option<&[
     } else {
         period.map(|p| (0..=t_n).map(|t| t as f64 / p).collect())
     };
-    let prior_from_count = params.period_prior_len == 0.0;
-    let mut seg = if cycle_phase.is_some() && !prior_from_count {
-        None // the prior's m does not depend on the plain DP: skip it
-    } else {
-        Some(run_dp(params.lambda, None)?)
-    };
-    let phase: Option<Vec<f64>> = cycle_phase.map(|cp| {
+    let mut seg = run_dp(params.lambda, None)?;
+    if let Some(cp) = cycle_phase {
+        // m primitives per cycle, from the plain DP's count; the phase is rescaled to units of
+        // 1 / m cycle, the length the prior asks of each segment.
         let cycles = (cp[t_n] - cp[0]).max(1e-9);
         let mean_period = t_n as f64 / cycles;
-        let m = match &seg {
-            Some(s) if prior_from_count => (s.bounds.len() - 1) as f64 / cycles,
-            _ => mean_period / params.period_prior_len,
-        };
+        let m = (seg.bounds.len() - 1) as f64 / cycles;
         let m = mean_period / prior_target_length(mean_period, m, params.min_len, params.max_len);
-        cp.iter().map(|v| v * m).collect()
-    });
-    if phase.is_some() {
-        seg = Some(run_dp(params.lambda, phase.as_deref())?);
-    }
-    let mut seg = seg.expect("a segmentation was computed");
-    if let (Some(p), true) = (period, params.period_prims > 0.0) {
-        // At most `period_prims` primitives per period of the motion: raise lambda until so.
-        let cap = (params.period_prims * t_n as f64 / p).max(1.0);
-        let mut lambda = params.lambda;
-        for _ in 0..PERIOD_STEPS {
-            if (seg.bounds.len() - 1) as f64 <= cap {
-                break;
-            }
-            lambda *= PERIOD_FACTOR;
-            seg = run_dp(lambda, phase.as_deref())?;
-        }
+        let phase: Vec<f64> = cp.iter().map(|v| v * m).collect();
+        seg = run_dp(params.lambda, Some(&phase))?;
     }
     let curves = segment::fit_c0_robust(xy, j, &seg.bounds, params.robust_iters, params.robust_delta);
     let primitives: Vec<Primitive> = seg

@@ -78,27 +78,11 @@ pub struct DpOptions<'a> {
     pub max_len: usize,
     /// Extra cost of placing an interior boundary at frame b (len T + 1), if any.
     pub boundary_cost: Option<&'a [f64]>,
-    /// Duration normalisation of the fit error: a segment with m samples costs
-    /// `fit_error * (length_ref / m)^length_exponent + lambda`. 0 = the plain summed error.
-    pub length_exponent: f64,
-    /// Reference number of samples of `length_exponent` (where the scale is 1).
-    pub length_ref: f64,
     /// Phase prior: with a phase p (len T + 1, non-decreasing, in units of the wanted segment), a
     /// segment [a, b) costs `phase_weight * (p[b] - p[a] - 1)^2` extra, so every segment covers
     /// about one unit of phase. With p[t] = t / L this is a prior towards length L.
     pub phase: Option<&'a [f64]>,
     pub phase_weight: f64,
-}
-
-impl DpOptions<'_> {
-    /// The factor the fit error of a segment of m samples is multiplied by.
-    pub fn error_scale(&self, m: usize) -> f64 {
-        if self.length_exponent == 0.0 || m == 0 {
-            1.0
-        } else {
-            (self.length_ref / m as f64).powf(self.length_exponent)
-        }
-    }
 }
 
 /// The result of the DP: boundaries `0 = b_0 < b_1 < ... < b_K = T` and the optimal objective.
@@ -132,7 +116,6 @@ pub fn segment(y: &[f64], d: usize, opt: &DpOptions) -> Option<Segmentation> {
     }
     let yc: Vec<f64> = y.chunks_exact(d).flat_map(|f| f.iter().zip(&mean).map(|(v, m)| v - m)).collect();
     let bases: Vec<MomentBasis> = (0..=lmax + 1).map(MomentBasis::new).collect();
-    let scale: Vec<f64> = (0..=lmax + 1).map(|m| opt.error_scale(m)).collect();
     let mut best = vec![f64::INFINITY; t_n + 1];
     let mut prev = vec![usize::MAX; t_n + 1];
     best[0] = 0.0;
@@ -180,7 +163,7 @@ pub fn segment(y: &[f64], d: usize, opt: &DpOptions) -> Option<Segmentation> {
                     let c3 = r[3][0] * m0[c] + r[3][1] * m1[c] + r[3][2] * m2[c] + r[3][3] * m3[c];
                     proj += c0 * c0 + c1 * c1 + c2 * c2 + c3 * c3;
                 }
-                let err = (sumsq - proj).max(0.0) * scale[m];
+                let err = (sumsq - proj).max(0.0);
                 let bc = if b < t_n { opt.boundary_cost.map_or(0.0, |bc| bc[b]) } else { 0.0 };
                 let pc = opt.phase.map_or(0.0, |p| opt.phase_weight * (p[b] - pa - 1.0) * (p[b] - pa - 1.0));
                 let cand = best[a] + err + opt.lambda + bc + pc;

@@ -1,7 +1,7 @@
 //! Statistics of an extraction: reconstruction error, rate, compression, and primitives per
 //! labelled repetition.
 //!
-//! Definitions (fixed before any tuning):
+//! Definitions:
 //! * **Reconstruction error**: the L2 distance, in canonical units, between a joint's executed
 //!   position and its target, for every (frame, joint) pair. *Against raw*: the target is the raw
 //!   input mapped to canonical coordinates, over detected points only (missing ones have no

@@ -45,17 +45,17 @@ fn repcount_dev_error_and_count_targets() {
     assert!((2.0..=4.0).contains(&m), "median primitives per repetition {m}");
 }
 
-/// Every target of the issue at once at the defaults (lambda 17000, anchored period prior 32;
-/// measured: mean 5.30, median 3.02, 4 primitives per repetition, 61.8% of repetitions at their
-/// sequence's mode).
+/// The consistency target at the defaults (lambda 17000, anchored period prior 32): at least 60%
+/// of the labelled repetitions have their sequence's most frequent primitive count. Together with
+/// the test above, every target of the issue holds at once at the defaults.
 #[test]
 fn repcount_dev_mode_consistency_target() {
     let Some(d) = measure() else { return };
     assert!(d.repetitions_at_mode_fraction >= 0.6, "at-mode fraction {}", d.repetitions_at_mode_fraction);
 }
 
-/// The first defaults (no period prior) miss the consistency target (53.0% measured): the
-/// prior is what makes the difference.
+/// Without the period prior ([`ExtractParams::without_period_prior`]) fewer repetitions are at
+/// their sequence's mode than with it: the prior is what the consistency target relies on.
 #[test]
 fn repcount_dev_without_prior_is_less_consistent() {
     let Some(old) = measure_with(&ExtractParams::without_period_prior()) else { return };

@@ -55,14 +55,8 @@ fn exact_params() -> ExtractParams {
         min_len: 4,
         max_len: 30,
         speed_weight: 0.0,
-        dp_smooth_sigma: 0.0,
         speed_sigma: 0.0,
-        dp_minor_weight: 1.0,
-        length_exponent: 0.0,
-        period_prims: 0.0,
-        minima_bonus: 0.0,
         period_prior: 0.0,
-        period_prior_len: 0.0,
         period_prior_anchored: false,
         clean: CleanParams { enabled: false, ..CleanParams::default() },
         robust_iters: 0,
@@ -149,23 +143,17 @@ fn dp_is_optimal_against_brute_force() {
             phase.push(last + rng.range(0.5, 2.0) / (lmin as f64 + 1.5));
         }
         let pw = 40.0;
-        for (lambda, le, with_lc) in
-            [(0.0, 0.0, false), (15.0, 0.0, false), (200.0, 0.0, false), (15.0, 1.0, false), (200.0, 0.5, false), (15.0, 0.0, true), (200.0, 0.5, true)]
-        {
+        for (lambda, with_lc) in [(0.0, false), (15.0, false), (200.0, false), (0.0, true), (15.0, true), (200.0, true)] {
             let lcost = |a: usize, b: usize| if with_lc { pw * (phase[b] - phase[a] - 1.0).powi(2) } else { 0.0 };
             let opt = DpOptions {
                 lambda,
                 min_len: lmin,
                 max_len: lmax,
                 boundary_cost: Some(&bc),
-                length_exponent: le,
-                length_ref: 10.0,
                 phase: with_lc.then_some(&phase[..]),
                 phase_weight: pw,
             };
-            // Samples of [a, b): b - a + 1, or b - a for the last segment.
-            let samples = |a: usize, b: usize| if b < t_n { b - a + 1 } else { b - a };
-            let scaled = |a: usize, b: usize| segment_error_direct(&y, d, a, b) * (10.0 / samples(a, b) as f64).powf(le);
+            let scaled = |a: usize, b: usize| segment_error_direct(&y, d, a, b);
             let dp = segment(&y, d, &opt).expect("feasible");
             let mut best = f64::INFINITY;
             let mut best_b = Vec::new();
@@ -291,14 +279,8 @@ fn bad_input_is_an_error_not_a_panic() {
         ExtractParams { speed_weight: f64::INFINITY, ..ExtractParams::default() },
         ExtractParams { speed_weight: 1.0, ..ExtractParams::default() },
         ExtractParams { speed_sigma: -1.0, ..ExtractParams::default() },
-        ExtractParams { dp_minor_weight: 1.5, ..ExtractParams::default() },
-        ExtractParams { dp_minor_weight: -0.1, ..ExtractParams::default() },
-        ExtractParams { length_exponent: f64::NAN, ..ExtractParams::default() },
-        ExtractParams { period_prims: -1.0, ..ExtractParams::default() },
-        ExtractParams { minima_bonus: 0.8, ..ExtractParams::default() },
         ExtractParams { period_prior: f64::NAN, ..ExtractParams::default() },
         ExtractParams { period_prior: -1.0, ..ExtractParams::default() },
-        ExtractParams { period_prior_len: -2.0, ..ExtractParams::default() },
         ExtractParams { clean: CleanParams { half_window: 0, ..CleanParams::default() }, ..ExtractParams::default() },
     ] {
         assert!(matches!(extract(&s, &bad), Err(Error::InvalidParams(_))), "{bad:?}");
@@ -323,26 +305,9 @@ fn bad_input_is_an_error_not_a_panic() {
 }
 
 #[test]
-fn exact_recovery_with_major_joint_dp_and_options() {
-    // Boundaries chosen on the 12 major joints only (and with the other options on) still find
-    // the true boundaries of exact piecewise cubics, and the refit over all joints is exact.
-    let bounds = [0, 12, 20, 37, 45, 60, 84, 90];
-    let (seq, _) = piecewise(&bounds, 33, 5);
-    for p in [
-        ExtractParams { dp_minor_weight: 0.0, ..exact_params() },
-        ExtractParams { dp_minor_weight: 0.2, length_exponent: 1.0, ..exact_params() },
-    ] {
-        let ex = extract_detailed(&seq, &p).unwrap();
-        let found: Vec<usize> = std::iter::once(0).chain(ex.program.primitives.iter().map(|q| q.end_frame)).collect();
-        assert_eq!(found, bounds, "{p:?}");
-        assert!(ex.program.reconstruction_error < 1e-5, "error {}", ex.program.reconstruction_error);
-    }
+fn period_estimate_and_major_joints() {
     assert_eq!(pmc_primitives::major_joints(Layout::BlazePose33).len(), 12);
     assert_eq!(pmc_primitives::major_joints(Layout::Common13).len(), 12);
-}
-
-#[test]
-fn period_estimate_and_cap() {
     // 13 joints oscillating with period 25 frames (plus a slower drift): the estimate is 25.
     let j = 13;
     let xy: Vec<[f64; 2]> = (0..300)
@@ -360,14 +325,6 @@ fn period_estimate_and_cap() {
     let mut rng = Lcg(3);
     let noise: Vec<[f64; 2]> = (0..300 * j).map(|_| [rng.range(0.0, 100.0), rng.range(0.0, 100.0)]).collect();
     assert_eq!(pmc_primitives::estimate_period(&noise, j, &joints), None);
-    // The cap: with a tiny lambda the DP cuts every few frames; with period_prims = 2 the count is
-    // at most 2 per period (300 / 25 x 2 = 24).
-    let seq = Sequence::from_positions(Layout::Common13, xy, CoordSpace::Canonical).unwrap();
-    let base = ExtractParams { lambda: 300.0, speed_weight: 0.0, ..ExtractParams::default() };
-    let free = extract(&seq, &base).unwrap();
-    assert!(free.len() > 24, "{}", free.len());
-    let capped = extract(&seq, &ExtractParams { period_prims: 2.0, ..base }).unwrap();
-    assert!(capped.len() <= 24 && capped.len() < free.len(), "{} vs {}", capped.len(), free.len());
 }
 
 /// A periodic motion with a tempo change: the anchored phase counts its cycles, the prior keeps
@@ -414,10 +371,102 @@ fn period_prior_phase_and_old_configs() {
     assert_eq!(estimate_phase(&line, 13, &major, None), None);
     // A config saved before the prior existed (no period_prior* fields) loads with it off.
     let mut v = serde_json::to_value(ExtractParams::default()).unwrap();
-    for k in ["period_prior", "period_prior_len", "period_prior_anchored"] {
+    for k in ["period_prior", "period_prior_anchored"] {
         v.as_object_mut().unwrap().remove(k);
     }
     let old: ExtractParams = serde_json::from_value(v).unwrap();
-    assert_eq!((old.period_prior, old.period_prior_len, old.period_prior_anchored), (0.0, 0.0, false));
+    assert_eq!((old.period_prior, old.period_prior_anchored), (0.0, false));
     old.validate().unwrap();
+}
+
+/// The bundled model's saved parameter set (`models/default/config.json`), with the six options
+/// earlier versions had at their off values.
+const BUNDLED_SAVED: &str = r#"{"clean": {"enabled": true, "frame_fraction": 0.5, "half_window": 3, "k": 3.0, "min_dev": 10.0},
+    "dp_minor_weight": 1.0, "dp_smooth_sigma": 0.0, "lambda": 20000.0, "length_exponent": 0.0, "max_len": 30,
+    "min_len": 4, "minima_bonus": 0.0, "period_prims": 0.0, "period_prior": 0.0, "period_prior_anchored": true,
+    "period_prior_len": 0.0, "robust_delta": 1.0, "robust_iters": 5, "speed_sigma": 2.0, "speed_weight": 0.3}"#;
+
+#[test]
+fn saved_parameters_load_with_removed_options_off() {
+    let saved: serde_json::Value = serde_json::from_str(BUNDLED_SAVED).unwrap();
+    let p = ExtractParams::from_saved(&saved).unwrap();
+    let want = ExtractParams { lambda: 20000.0, period_prior: 0.0, period_prior_anchored: true, ..ExtractParams::default() };
+    assert_eq!(p, want);
+    // The prior is off, so the anchoring flag does not matter: the same as without the prior.
+    assert_eq!(ExtractParams { period_prior_anchored: true, ..ExtractParams::without_period_prior() }, p);
+    // Integers for the off values are fine too (JSON does not distinguish 1 from 1.0).
+    let mut v = saved.clone();
+    v["dp_minor_weight"] = serde_json::json!(1);
+    v["minima_bonus"] = serde_json::json!(0);
+    assert_eq!(ExtractParams::from_saved(&v).unwrap(), want);
+    // A set without the removed keys at all, and today's own serialisation, load as they are.
+    let mut v = saved.clone();
+    for (k, _) in pmc_primitives::REMOVED_OPTIONS {
+        v.as_object_mut().unwrap().remove(k);
+    }
+    assert_eq!(ExtractParams::from_saved(&v).unwrap(), want);
+    let d = ExtractParams::default();
+    assert_eq!(ExtractParams::from_saved(&serde_json::to_value(d).unwrap()).unwrap(), d);
+}
+
+#[test]
+fn saved_parameters_with_a_removed_option_on_are_refused() {
+    let saved: serde_json::Value = serde_json::from_str(BUNDLED_SAVED).unwrap();
+    for (k, on) in [
+        ("dp_smooth_sigma", serde_json::json!(1.5)),
+        ("dp_minor_weight", serde_json::json!(0.2)),
+        ("length_exponent", serde_json::json!(1.0)),
+        ("period_prims", serde_json::json!(3.0)),
+        ("minima_bonus", serde_json::json!(0.2)),
+        ("period_prior_len", serde_json::json!(8.0)),
+        ("minima_bonus", serde_json::json!(null)),
+        ("dp_minor_weight", serde_json::json!("1")),
+    ] {
+        let mut v = saved.clone();
+        v[k] = on.clone();
+        let e = ExtractParams::from_saved(&v).unwrap_err();
+        assert!(matches!(e, Error::InvalidParams(_)), "{k}: {e:?}");
+        let msg = e.to_string();
+        assert!(msg.contains(&format!("`{k}` = {on}")) && msg.contains("no longer has") && msg.contains("retrain"), "{msg}");
+        assert_eq!(msg.lines().count(), 1, "{msg}");
+    }
+    let mut v = saved.clone();
+    v["minima_bonus"] = serde_json::json!(0.2);
+    assert_eq!(
+        ExtractParams::from_saved(&v).unwrap_err().to_string(),
+        "invalid parameters: saved extraction parameters set `minima_bonus` = 0.2, an option pmc no longer has; retrain the model with this version"
+    );
+}
+
+#[test]
+fn saved_parameters_are_completed_from_the_baseline_and_validated() {
+    let saved: serde_json::Value = serde_json::from_str(BUNDLED_SAVED).unwrap();
+    let base = ExtractParams::unsaved_baseline();
+    // Lacking the prior's fields: the baseline's values (prior off), not today's default (on).
+    let mut v = saved.clone();
+    v.as_object_mut().unwrap().remove("period_prior");
+    let p = ExtractParams::from_saved(&v).unwrap();
+    assert_eq!(p.period_prior, base.period_prior);
+    assert_eq!(p.period_prior, 0.0);
+    assert_ne!(p.period_prior, ExtractParams::default().period_prior);
+    v.as_object_mut().unwrap().remove("period_prior_anchored");
+    assert_eq!(ExtractParams::from_saved(&v).unwrap().period_prior_anchored, base.period_prior_anchored);
+    // A partial nested object is completed field by field; saved values win.
+    let v = serde_json::json!({"lambda": 12345.0, "clean": {"k": 4.0}});
+    let p = ExtractParams::from_saved(&v).unwrap();
+    assert_eq!(p, ExtractParams { lambda: 12345.0, clean: CleanParams { k: 4.0, ..base.clean }, ..base });
+    // An empty set is the baseline.
+    assert_eq!(ExtractParams::from_saved(&serde_json::json!({})).unwrap(), base);
+    // Invalid values, wrong types and non-objects are errors, never panics.
+    let mut v = saved.clone();
+    v["min_len"] = serde_json::json!(2);
+    let e = ExtractParams::from_saved(&v).unwrap_err();
+    assert!(matches!(e, Error::InvalidParams(_)) && e.to_string().contains("min_len"), "{e}");
+    let mut v = saved.clone();
+    v["lambda"] = serde_json::json!("big");
+    assert!(matches!(ExtractParams::from_saved(&v), Err(Error::Json(_))));
+    for bad in [serde_json::json!(null), serde_json::json!(3), serde_json::json!([1, 2])] {
+        let e = ExtractParams::from_saved(&bad).unwrap_err();
+        assert!(matches!(e, Error::Json(_)) && e.to_string().contains("JSON object"), "{e}");
+    }
 }

@@ -3,12 +3,8 @@
 
 use super::common;
 use anyhow::{Context as _, Result};
-use pmc_describe::model::Model;
-use pmc_describe::recipe::units_for;
-use pmc_describe::refine::{describe_refined, RefineParams};
+use pmc_describe::{Describer, Description, Model};
 use pmc_io::Format;
-use pmc_describe::pipeline::Description;
-use pmc_motion::Sequence;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -24,22 +20,10 @@ pub struct Args {
     /// JSON Lines, one object per sequence.
     #[arg(long)]
     pub json: bool,
-    /// Prefix-beam width.
-    #[arg(long, default_value_t = 8)]
-    pub beam: usize,
-    /// The network's counts only: no count refinement from the pose signal's periodicity (by
-    /// default a block whose periodic peaks outnumber its decoded repetitions at least twice
-    /// takes the peak count; see pmc-describe's `refine`).
-    #[arg(long)]
-    pub no_refine: bool,
-    /// No phase step: by default a block whose count the model's learnt phase counter exceeds by
-    /// 1.5x or more takes the mean of the two (it only ever raises a count; the phase count is
-    /// of the whole sequence for a one-block description; see pmc-describe's `refine`).
-    #[arg(long)]
-    pub no_phase: bool,
-    /// With a committee model (`pmc train --committee N`, the bundled one has 3): describe with
-    /// its first model only instead of keeping the medoid of every member's description (the
-    /// primitives are shared, so for the bundled committee about 1.6x faster, not 3x).
+    #[command(flatten)]
+    pub describe: DescribeFlags,
+    /// With a committee model (the bundled one has 3 members): describe with its first model
+    /// alone instead of keeping the medoid of the members' descriptions (faster, less accurate).
     #[arg(long)]
     pub single: bool,
     /// Video input: only look inside this pixel rectangle x,y,w,h.
@@ -66,23 +50,32 @@ pub fn load_model(m: &Option<PathBuf>) -> Result<Model> {
     }
 }
 
-/// The refinement `--no-refine` / `--no-phase` ask for: none, the default without its phase step,
-/// or the default.
-pub fn refine_settings(no_refine: bool, no_phase: bool) -> Option<RefineParams> {
-    let mut p = RefineParams::default();
-    if no_phase {
-        p.phase_weight = 0.0;
-    }
-    (!no_refine).then_some(p)
+/// How a command describes sequences (`pmc describe`, `pmc edit`, `pmc eval roundtrip`).
+#[derive(clap::Args, Clone)]
+pub struct DescribeFlags {
+    /// Prefix-beam width of the CTC decoding (1 = best path).
+    #[arg(long, default_value_t = pmc_describe::DEFAULT_BEAM)]
+    pub beam: usize,
+    /// The network's counts only, without the count refinement from the pose signal.
+    #[arg(long)]
+    pub no_refine: bool,
+    /// The count refinement without its phase step (the learnt phase counter raising counts).
+    #[arg(long)]
+    pub no_phase: bool,
 }
 
-/// Describes one (raw) sequence: the common preprocessing, the model's units, network, decoding,
-/// alignment, then (unless `refine` is `None`) the count refinement.
-pub fn describe_sequence(model: &Model, s: &Sequence, beam: usize, refine: Option<&RefineParams>) -> Result<Description> {
-    let name = s.source.name.clone();
-    let prep = pmc_describe::features::prepare(s).with_context(|| name.clone())?;
-    let units = units_for(&prep, &model.config).with_context(|| name.clone())?;
-    describe_refined(model, &units, &prep, &name, beam, refine).with_context(|| name.clone())
+impl DescribeFlags {
+    /// The describer these flags ask for.
+    pub fn describer<'m>(&self, model: &'m Model) -> Describer<'m> {
+        let d = Describer::new(model).beam(self.beam);
+        if self.no_refine {
+            d.refinement(None)
+        } else if self.no_phase {
+            d.without_phase()
+        } else {
+            d
+        }
+    }
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -104,7 +97,7 @@ pub fn run(a: Args) -> Result<()> {
         }
         common::read(&a.input, a.format)?
     };
-    let refine = refine_settings(a.no_refine, a.no_phase);
+    let describer = a.describe.describer(&model);
     for it in &ds.items {
         let s = &it.sequence;
         let name = s.source.name.clone();
@@ -113,7 +106,7 @@ pub fn run(a: Args) -> Result<()> {
             eprintln!("pmc: skipped {name}: no joint is detected in any of the {} frames", s.num_frames());
             continue;
         }
-        let d = describe_sequence(&model, s, a.beam, refine.as_ref())?;
+        let d = describer.describe(s).with_context(|| name.clone())?;
         if a.json {
             println!("{}", serde_json::to_string(&d)?);
         } else if ds.len() == 1 {
@@ -156,19 +149,19 @@ pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) ->
     seq.source.name = "bench1800".into();
     let path = std::env::temp_dir().join(format!("pmc-bench-describe-{}.npy", std::process::id()));
     pmc_io::write_npy(&seq, &path)?;
-    let refine = RefineParams::default();
     // One run on a loaded model: the seconds of read + preprocessing, primitives and the rest,
     // the description and the number of units.
     let run = |m: &Model| -> Result<([f64; 3], Description, usize)> {
+        let describer = Describer::new(m);
         let t1 = Instant::now();
         let ds = pmc_io::read_input(&path, Format::Auto)?;
         let s = &ds.items.first().context("benchmark file holds no sequence")?.sequence;
         anyhow::ensure!(s.num_frames() == FRAMES, "benchmark file read back {} frames", s.num_frames());
         let prep = pmc_describe::features::prepare(s)?;
         let t2 = Instant::now();
-        let units = units_for(&prep, &m.config)?;
+        let units = m.units(&prep)?;
         let t3 = Instant::now();
-        let d = describe_refined(m, &units, &prep, "bench1800", 8, Some(&refine))?;
+        let d = describer.describe_units(&prep, &units)?;
         let t4 = Instant::now();
         Ok(([(t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64(), (t4 - t3).as_secs_f64()], d, units.len()))
     };

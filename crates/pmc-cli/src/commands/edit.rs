@@ -46,14 +46,8 @@ pub struct Args {
     /// not, as with the bundled library).
     #[arg(long, default_value_t = pmc_concepts::synth::DEFAULT_START)]
     pub start: pmc_concepts::StartPose,
-    #[arg(long, default_value_t = 8)]
-    pub beam: usize,
-    /// Describe the input with the network's counts only (as `pmc describe --no-refine`).
-    #[arg(long)]
-    pub no_refine: bool,
-    /// Describe without the phase step (as `pmc describe --no-phase`).
-    #[arg(long)]
-    pub no_phase: bool,
+    #[command(flatten)]
+    pub describe: super::describe::DescribeFlags,
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
     /// Render before (left) and after (right) side by side.
@@ -94,9 +88,7 @@ pub fn run(a: Args) -> Result<()> {
     } else {
         let model = load_model(&a.model)?
             .ok_or_else(|| anyhow!("no description model (models/default or --model DIR); use --use-labels for labelled input"))?;
-        // As `pmc describe` (count refinement included unless --no-refine).
-        let refine = super::describe::refine_settings(a.no_refine, a.no_phase);
-        super::describe::describe_sequence(&model, seq, a.beam, refine.as_ref())?
+        a.describe.describer(&model).describe(seq).with_context(|| name.clone())?
     };
     let mut tl = Timeline::new(&cp, &desc);
     if tl.blocks().is_empty() {

@@ -92,7 +92,7 @@ fn run_describe(a: DescribeArgs) -> Result<()> {
                 });
                 f
             });
-            let o = CvOptions { folds: a.folds, eval_mixes: a.eval_mixes, baselines: a.baselines, raw_frames: a.baselines, seed: p.seed, verbose: a.opts.verbose, refine_variants: Vec::new(), extra };
+            let o = CvOptions { folds: a.folds, eval_mixes: a.eval_mixes, baselines: a.baselines, raw_frames: a.baselines, seed: p.seed, verbose: a.opts.verbose, extra };
             if a.seeds > 1 {
                 eprintln!("seed {} ({} of {})", p.seed, k + 1, a.seeds);
             }

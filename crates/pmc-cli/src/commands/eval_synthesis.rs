@@ -9,7 +9,6 @@
 
 use anyhow::{anyhow, bail, Context, Result};
 use pmc_concepts::describe::{learn_from_dataset, spans};
-use pmc_describe::refine::RefineParams;
 use pmc_concepts::{ConceptLibrary, LearnParams};
 use pmc_describe::model::Model;
 use pmc_eval::classifier::{train, Classifier, ClassifierConfig, TrainOptions};
@@ -212,7 +211,7 @@ pub fn run_synthesis(a: SynthesisArgs) -> Result<()> {
             }
             let name = it.sequence.source.name.clone();
             // The description `pmc describe` gives (CTC decoding plus the count refinement).
-            let d = match super::describe::describe_sequence(&model, &it.sequence, 8, Some(&RefineParams::default())) {
+            let d = match pmc_describe::Describer::new(&model).describe(&it.sequence).with_context(|| name.clone()) {
                 Ok(d) => d,
                 Err(e) => {
                     skipped.push(format!("{e:#}"));

@@ -41,10 +41,6 @@ pub struct Args {
     /// the motion's cycle, m per cycle from the plain DP's count.
     #[arg(long)]
     pub period_prior: Option<f64>,
-    /// Choose the prior's m as round(cycle / LEN) (a typical primitive length in frames) instead
-    /// of from the plain DP's count (0).
-    #[arg(long)]
-    pub period_prior_len: Option<f64>,
     /// The prior's phase: anchored on the motion's cycles (true) or uniform, t / period (false).
     #[arg(long)]
     pub period_prior_anchored: Option<bool>,
@@ -67,9 +63,6 @@ pub fn run(a: Args) -> Result<()> {
     }
     if let Some(w) = a.period_prior {
         params.period_prior = w;
-    }
-    if let Some(l) = a.period_prior_len {
-        params.period_prior_len = l;
     }
     if let Some(b) = a.period_prior_anchored {
         params.period_prior_anchored = b;

@@ -39,21 +39,14 @@ pub struct Args {
     /// Rest frames held before and after (as `pmc synthesize --hold`).
     #[arg(long, default_value_t = pmc_concepts::synth::HOLD_FRAMES)]
     pub hold: usize,
-    /// Prefix-beam width of the description (as `pmc describe`).
-    #[arg(long, default_value_t = 8)]
-    pub beam: usize,
+    #[command(flatten)]
+    pub describe: super::describe::DescribeFlags,
     /// Print every program and its description (default: only those that came back wrong).
     #[arg(long)]
     pub verbose: bool,
     /// Print the report as JSON (every case included).
     #[arg(long)]
     pub json: bool,
-    /// Describe with the network's counts only (as `pmc describe --no-refine`).
-    #[arg(long)]
-    pub no_refine: bool,
-    /// Describe without the phase step (as `pmc describe --no-phase`).
-    #[arg(long)]
-    pub no_phase: bool,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -64,7 +57,7 @@ pub fn run(a: Args) -> Result<()> {
         return Err(anyhow!("the library and the description model share no concept"));
     }
     let tmp = tempdir()?;
-    let refine = super::describe::refine_settings(a.no_refine, a.no_phase);
+    let describer = a.describe.describer(&model);
     let opts = RoundTripOptions {
         programs: a.programs,
         seed: a.seed,
@@ -75,7 +68,7 @@ pub fn run(a: Args) -> Result<()> {
         start: a.start,
         ..RoundTripOptions::default()
     };
-    let mut describe = |i: usize, seq: &pmc_motion::Sequence| -> pmc_concepts::Result<pmc_describe::pipeline::Description> {
+    let mut describe = |i: usize, seq: &pmc_motion::Sequence| -> pmc_concepts::Result<pmc_describe::Description> {
         // Through the file format, as `pmc describe OUT.npy` reads it.
         let f = tmp.join(format!("p{i}.npy"));
         let io = |e: anyhow::Error| pmc_concepts::Error::Describe(format!("{}: {e}", f.display()));
@@ -84,7 +77,7 @@ pub fn run(a: Args) -> Result<()> {
         let _ = std::fs::remove_file(&f);
         let s = &back.items.first().ok_or_else(|| io(anyhow!("no sequence read back")))?.sequence;
         // Exactly `pmc describe`'s path (count refinement included unless --no-refine).
-        super::describe::describe_sequence(&model, s, a.beam, refine.as_ref()).map_err(io)
+        describer.describe(s).map_err(|e| io(e.into()))
     };
     let res = run_roundtrip(&lib, &names, &opts, &mut describe);
     let _ = std::fs::remove_dir_all(&tmp);

@@ -4,7 +4,7 @@ use super::concepts::load_library;
 use anyhow::{anyhow, Context as _, Result};
 use pmc_concepts::synth::OutRepetition;
 use pmc_concepts::{max_frame_step, synthesize, Program, SynthOptions};
-use pmc_describe::pipeline::Description;
+use pmc_describe::Description;
 use pmc_motion::Sequence;
 use pmc_render::{segments_by_label, write_gif, RenderOptions, Scene};
 use std::path::{Path, PathBuf};

@@ -80,19 +80,13 @@ pub struct RecipeOpts {
     pub patience: usize,
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Networks in the trained ensemble (their output probabilities are averaged): trained alike
-    /// from different seeds on the same split. 1 = a single network (measured: 3 members lower
-    /// the CV MAE a little but also OBO; see crates/pmc-describe/README.md).
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=16))]
-    pub ensemble: u16,
     /// Models in the trained committee: complete models (network, feature normalisation, phase
     /// counter) trained by the same recipe with seeds --seed, --seed + D, ... (D fixed), each
     /// with its own early-stopping split, initialisation and draws. `pmc describe` lets each
     /// describe the sequence and keeps the medoid description (the one with the smallest summed
     /// token edit distance to the others: the median count, the majority exercise). 1 = a
-    /// single model (`pmc describe --single` uses a committee's first model alone). Default 3:
-    /// over 5-fold CV seeds 0-2 it lowered MAE 0.360 -> 0.324 and NormED 0.508 -> 0.451 and
-    /// raised exercise accuracy 0.703 -> 0.735 (OBO 0.447 -> 0.438); training takes 3x as long.
+    /// single model (`pmc describe --single` uses a committee's first model alone); training
+    /// takes N times as long.
     #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(1..=16))]
     pub committee: u16,
     /// Also train on this many synthesised videos: random programs (1-3 blocks of 1-8
@@ -213,7 +207,6 @@ impl RecipeOpts {
                 ..TrainParams::default()
             },
             seed: self.seed,
-            ensemble: self.ensemble as usize,
             committee: self.committee as usize,
             ..RecipeParams::default()
         }

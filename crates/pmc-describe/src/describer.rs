@@ -1,0 +1,230 @@
+//! The front door of description: [`Describer`] turns a sequence into its [`Description`].
+//!
+//! The path of one sequence: the common preprocessing ([`crate::features::prepare`]), the
+//! model's units ([`Model::units`]), then for each committee member its network, prefix-beam
+//! decoding, forced alignment ([`Describer::decode`]) and the count refinement
+//! ([`crate::refine`]); a committee keeps the medoid of its members' descriptions.
+
+use crate::ctc::{beam_decode, force_align, greedy_decode, positions_to_primitives, AlignedToken};
+use crate::description::{Block, Description, Repetition};
+use crate::features::Unit;
+use crate::model::Model;
+use crate::refine::{refine, RefineParams, SharedWork};
+use crate::DescribeError;
+use pmc_motion::Sequence;
+
+/// Prefix-beam width of [`Describer::new`].
+pub const DEFAULT_BEAM: usize = 8;
+
+/// Describes sequences with one model: its settings are the prefix-beam width and the count
+/// refinement (on by default, with its phase step). With a committee model every member
+/// describes the sequence and the medoid description is kept ([`medoid`]).
+#[derive(Clone)]
+pub struct Describer<'m> {
+    model: &'m Model,
+    refine: Option<RefineParams>,
+    beam: usize,
+}
+
+impl<'m> Describer<'m> {
+    /// The default settings: beam width [`DEFAULT_BEAM`], the default refinement.
+    pub fn new(model: &'m Model) -> Describer<'m> {
+        Describer { model, refine: Some(RefineParams::default()), beam: DEFAULT_BEAM }
+    }
+
+    /// Prefix-beam width of the CTC decoding (1 = best path).
+    pub fn beam(mut self, beam: usize) -> Self {
+        self.beam = beam;
+        self
+    }
+
+    /// The count refinement's settings; `None`: the network's counts alone.
+    pub fn refinement(mut self, refine: Option<RefineParams>) -> Self {
+        self.refine = refine;
+        self
+    }
+
+    /// The default refinement without its phase step (a model without a phase counter has none
+    /// anyway).
+    pub fn without_phase(mut self) -> Self {
+        if let Some(p) = &mut self.refine {
+            p.phase_weight = 0.0;
+        }
+        self
+    }
+
+    pub fn model(&self) -> &'m Model {
+        self.model
+    }
+
+    /// The description of a sequence from any source (raw keypoints, any layout): named after
+    /// the sequence, spans in its frames.
+    pub fn describe(&self, seq: &Sequence) -> Result<Description, DescribeError> {
+        let prep = crate::features::prepare(seq)?;
+        let units = self.model.units(&prep)?;
+        let mut d = self.describe_units(&prep, &units)?;
+        d.name = seq.source.name.clone();
+        Ok(d)
+    }
+
+    /// The description of a sequence already prepared by [`crate::features::prepare`].
+    pub fn describe_prepared(&self, prep: &Sequence) -> Result<Description, DescribeError> {
+        let units = self.model.units(prep)?;
+        self.describe_units(prep, &units)
+    }
+
+    /// The description of a prepared sequence given its units (as [`Model::units`] gives them).
+    pub fn describe_units(&self, prep: &Sequence, units: &[Unit]) -> Result<Description, DescribeError> {
+        let name = &prep.source.name;
+        // Phase-counter input windows, grown territories and peak counts depend on the sequence
+        // and the settings only, so a committee's members share them.
+        let memo = SharedWork::default();
+        let one = |m: &Model| -> Result<Description, DescribeError> {
+            let d = decode(m, units, name, prep.num_frames(), self.beam)?;
+            match &self.refine {
+                Some(p) => refine(m, units, prep, d, p, &memo),
+                None => Ok(d),
+            }
+        };
+        if self.model.voters().is_empty() {
+            return one(self.model);
+        }
+        let mut all = std::iter::once(self.model).chain(self.model.voters()).map(one).collect::<Result<Vec<_>, _>>()?;
+        let k = medoid(&all.iter().map(|d| d.tokens()).collect::<Vec<_>>());
+        Ok(all.swap_remove(k))
+    }
+
+    /// The network's own reading of units (decoding and alignment, no refinement) with the
+    /// model's first member; `num_frames` is the length of the sequence they came from.
+    pub fn decode(&self, units: &[Unit], name: &str, num_frames: usize) -> Result<Description, DescribeError> {
+        decode(self.model, units, name, num_frames, self.beam)
+    }
+
+    /// Forced alignment of a known transcript (one token per repetition, concept names of the
+    /// model) to a sequence from any source: each repetition's frame span and score, by the
+    /// model's first member.
+    pub fn align(&self, seq: &Sequence, tokens: &[String]) -> Result<Description, DescribeError> {
+        let prep = crate::features::prepare(seq)?;
+        let units = self.model.units(&prep)?;
+        let labels = self.model.labels(tokens)?;
+        Ok(Description { name: seq.source.name.clone(), num_frames: seq.num_frames(), program: align_units(self.model, &units, &labels)? })
+    }
+}
+
+/// Network, decoding and alignment of one model on `units`.
+fn decode(model: &Model, units: &[Unit], name: &str, num_frames: usize, beam: usize) -> Result<Description, DescribeError> {
+    if units.is_empty() {
+        return Err(DescribeError::Input(format!("{name}: no units (sequence too short?)")));
+    }
+    let f = model.features(units)?;
+    let (z, t, v) = model.logits(&f)?;
+    let labels = if beam <= 1 { greedy_decode(&z, t, v)? } else { beam_decode(&z, t, v, beam)?.0 };
+    let program = if labels.is_empty() {
+        Vec::new()
+    } else {
+        let (toks, _) = force_align(&z, t, v, &labels)?;
+        tokens_to_program(model, units, &toks)
+    };
+    Ok(Description { name: name.to_string(), num_frames, program })
+}
+
+/// The blocks of a forced alignment of label symbols (1-based concept indices) to `units`.
+pub(crate) fn align_units(model: &Model, units: &[Unit], labels: &[usize]) -> Result<Vec<Block>, DescribeError> {
+    let f = model.features(units)?;
+    let (z, t, v) = model.logits(&f)?;
+    let (toks, _) = force_align(&z, t, v, labels)?;
+    Ok(tokens_to_program(model, units, &toks))
+}
+
+/// The index of the medoid of token sequences: the one with the smallest summed edit distance
+/// to all the others (ties: the earliest). For one-concept descriptions of one exercise this is
+/// the median count; a concept most members agree on wins over a count. 0 for an empty slice.
+fn medoid<T: PartialEq>(seqs: &[Vec<T>]) -> usize {
+    let cost = |i: usize| -> usize { seqs.iter().map(|b| crate::metrics::edit_distance(&seqs[i], b)).sum() };
+    (0..seqs.len()).min_by_key(|&i| (cost(i), i)).unwrap_or(0)
+}
+
+/// Aligned label symbols to repetitions: token positions -> unit range -> frames.
+///
+/// CTC emits a token on one or a few units of its repetition (a spike), so the emitted units are
+/// not the repetition's extent. Within a block of the same concept, repetition i spans from the
+/// midpoint between the centres of spikes i - 1 and i to the midpoint between spikes i and i + 1;
+/// the first and last extend half the block's median spike spacing outwards (clamped to the
+/// sequence and to the neighbouring blocks). A single-repetition block keeps its emitted units.
+pub(crate) fn tokens_to_program(
+    model: &Model,
+    units: &[Unit],
+    tokens: &[AlignedToken],
+) -> Vec<Block> {
+    if units.is_empty() {
+        return Vec::new();
+    }
+    let end_all = units[units.len() - 1].end_frame;
+    // Per token: emitted frame span and centre.
+    let toks: Vec<(String, usize, usize, f64, f64)> = tokens
+        .iter()
+        .map(|tok| {
+            let (a, b) = positions_to_primitives(tok.first, tok.last);
+            let (a, b) = (a.min(units.len() - 1), b.min(units.len() - 1));
+            let (s, e) = (units[a].start_frame, units[b].end_frame);
+            let name = model.config.concepts.get(tok.label - 1).cloned().unwrap_or_default();
+            (name, s, e, 0.5 * (s + e) as f64, tok.score)
+        })
+        .collect();
+    let mut blocks: Vec<Block> = Vec::new();
+    let mut i = 0;
+    while i < toks.len() {
+        let mut j = i + 1;
+        while j < toks.len() && toks[j].0 == toks[i].0 {
+            j += 1;
+        }
+        let run = &toks[i..j];
+        let lo_limit = blocks.last().map_or(0, |b: &Block| b.end_frame);
+        let hi_limit = toks.get(j).map_or(end_all, |t| t.1.max(run[run.len() - 1].2));
+        let reps: Vec<Repetition> = if run.len() == 1 {
+            vec![Repetition { start_frame: run[0].1.max(lo_limit), end_frame: run[0].2.max(run[0].1.max(lo_limit) + 1), score: run[0].4 }]
+        } else {
+            let mut gaps: Vec<f64> = run.windows(2).map(|w| w[1].3 - w[0].3).collect();
+            gaps.sort_by(|a, b| a.total_cmp(b));
+            let half = 0.5 * gaps[gaps.len() / 2];
+            let mut cuts: Vec<usize> = Vec::with_capacity(run.len() + 1);
+            cuts.push(((run[0].3 - half).max(lo_limit as f64).round() as usize).min(run[0].1.max(lo_limit)));
+            for w in run.windows(2) {
+                cuts.push((0.5 * (w[0].3 + w[1].3)).round() as usize);
+            }
+            let last = &run[run.len() - 1];
+            cuts.push(((last.3 + half).round() as usize).clamp(last.2.min(hi_limit), hi_limit.max(last.2)));
+            for k in 1..cuts.len() {
+                if cuts[k] <= cuts[k - 1] {
+                    cuts[k] = cuts[k - 1] + 1;
+                }
+            }
+            run.iter().enumerate().map(|(k, t)| Repetition { start_frame: cuts[k], end_frame: cuts[k + 1], score: t.4 }).collect()
+        };
+        blocks.extend(Block::from_repetitions(run[0].0.clone(), reps));
+        i = j;
+    }
+    blocks
+}
+
+#[cfg(test)]
+mod tests {
+    use super::medoid;
+
+    #[test]
+    fn medoid_is_the_median_count_and_the_majority_concept() {
+        let rep = |c: &str, n: usize| vec![c.to_string(); n];
+        // One concept: the median count (3, 5, 4 -> the 4).
+        assert_eq!(medoid(&[rep("a", 3), rep("a", 5), rep("a", 4)]), 2);
+        // Two members agree on the concept, the third has a count between theirs: the concept wins.
+        assert_eq!(medoid(&[rep("s", 5), rep("s", 7), rep("b", 6)]), 0);
+        // Ties go to the earliest; one member is itself; none gives 0.
+        assert_eq!(medoid(&[rep("a", 2), rep("a", 4)]), 0);
+        assert_eq!(medoid(&[rep("a", 2)]), 0);
+        assert_eq!(medoid::<String>(&[]), 0);
+        // Order matters: a two-block description between two others.
+        let ab = [rep("a", 3), rep("b", 2)].concat();
+        let ba = [rep("b", 2), rep("a", 3)].concat();
+        assert_eq!(medoid(&[ba.clone(), ab.clone(), ab.clone()]), 1);
+    }
+}
