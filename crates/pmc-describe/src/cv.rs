@@ -61,7 +61,7 @@ impl std::fmt::Debug for CvOptions {
 }
 
 #[derive(Default)]
-pub struct Acc {
+struct Acc {
     // per video: (gt type, gt count, pred exercise, pred count, transcript exactly right)
     videos: Vec<(String, usize, String, usize, bool)>,
     // per video: its name (the network variants only)

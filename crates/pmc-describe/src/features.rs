@@ -41,7 +41,7 @@ pub fn prepare(seq: &Sequence) -> Result<Sequence, DescribeError> {
 }
 
 /// Raw frames as units (the baseline): each frame is a constant curve of duration 1.
-pub fn frames_as_units(seq: &Sequence) -> Vec<Unit> {
+pub(crate) fn frames_as_units(seq: &Sequence) -> Vec<Unit> {
     (0..seq.num_frames())
         .map(|t| Unit {
             start_frame: t,
@@ -53,7 +53,7 @@ pub fn frames_as_units(seq: &Sequence) -> Vec<Unit> {
 
 /// Primitives of a prepared (canonical) sequence from `pmc_primitives::extract` with `params`:
 /// one unit per primitive, its curves' control points as extracted.
-pub fn primitive_units(seq: &Sequence, params: &pmc_primitives::ExtractParams) -> Result<Vec<Unit>, DescribeError> {
+pub(crate) fn primitive_units(seq: &Sequence, params: &pmc_primitives::ExtractParams) -> Result<Vec<Unit>, DescribeError> {
     let prog = pmc_primitives::extract(seq, params).map_err(|e| DescribeError::Input(format!("primitive extraction: {e}")))?;
     Ok(prog
         .primitives
@@ -133,7 +133,7 @@ fn bern(u: f64) -> [f64; 4] {
 }
 
 /// Least-squares cubic Bezier through samples at u = i / (n - 1); fewer than 4 samples give a line.
-pub fn fit_bezier(p: &[[f64; 2]]) -> [[f64; 2]; 4] {
+pub(crate) fn fit_bezier(p: &[[f64; 2]]) -> [[f64; 2]; 4] {
     let n = p.len();
     if n == 0 {
         return [[0.0; 2]; 4];
@@ -184,7 +184,7 @@ pub fn fit_bezier(p: &[[f64; 2]]) -> [[f64; 2]; 4] {
 }
 
 /// Raw (unnormalised) features of each unit, DIM values each.
-pub fn unit_features(units: &[Unit]) -> Result<Vec<f32>, DescribeError> {
+pub(crate) fn unit_features(units: &[Unit]) -> Result<Vec<f32>, DescribeError> {
     let hips = LAYOUT.hip_joints();
     let mut out = Vec::with_capacity(units.len() * DIM);
     for (k, u) in units.iter().enumerate() {

@@ -5,13 +5,22 @@
 //! its settings describe a [`Sequence`](pmc_motion::Sequence) from any source as a
 //! [`Description`] of [`Block`]s and [`Repetition`]s.
 //!
-//! ```no_run
+//! ```
 //! use pmc_describe::{Describer, Model};
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
-//! let model = Model::load_dir(std::path::Path::new("models/default"))?;
-//! let seq = pmc_sim::simulate_sequence(&[("squat".into(), 4)], &Default::default(), &mut rand::SeedableRng::seed_from_u64(0))?.0;
+//! let root = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
+//! // The bundled model (a committee of three; `pmc train` writes others).
+//! let model = Model::load_dir(&root.join("models/default"))?;
+//! // Any `Sequence` will do: read by pmc-io (here the bundled MediaPipe sample), tracked from a
+//! // video by pmc-pose, or simulated by pmc-sim.
+//! let sample = root.join("samples/sports2d/reference_keypoints_mediapipe_box_person.json");
+//! let seq = pmc_io::read_input(&sample, pmc_io::Format::Auto)?.items.remove(0).sequence;
 //! let d = Describer::new(&model).describe(&seq)?;
-//! println!("{}", d.program_text(seq.fps)); // squat x4 (0.0-8.7 s)
+//! assert_eq!(d.program_text(seq.fps), "jump_jack x2 (0.0-2.2 s)");
+//! assert_eq!(d.program[0].repetitions.len(), 2);
+//! // The network's own counts, without the count refinement (`pmc describe --no-refine`):
+//! let raw = Describer::new(&model).refinement(None).describe(&seq)?;
+//! assert_eq!(raw.tokens(), ["jump_jack", "jump_jack"]);
 //! # Ok(()) }
 //! ```
 //!

@@ -49,7 +49,7 @@ impl InputKind {
     }
 }
 
-pub const CONFIG_FORMAT: &str = "pmc-describe-model";
+pub(crate) const CONFIG_FORMAT: &str = "pmc-describe-model";
 
 /// Everything needed to rebuild a model besides its weights (saved as config.json).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -119,7 +119,7 @@ impl ModelConfig {
         ExtractParams::from_saved(saved).map_err(|e| DescribeError::Model(e.to_string()))
     }
 
-    pub fn num_symbols(&self) -> usize {
+    pub(crate) fn num_symbols(&self) -> usize {
         self.concepts.len() + 1
     }
 
@@ -380,7 +380,7 @@ impl Model {
     }
 
     /// Copies all parameter values from another model of the same config.
-    pub fn copy_from(&mut self, other: &Model) -> Result<(), DescribeError> {
+    pub(crate) fn copy_from(&mut self, other: &Model) -> Result<(), DescribeError> {
         for (k, v) in &self.params {
             let o = other.params.get(k).ok_or_else(|| DescribeError::Model(format!("missing '{k}'")))?;
             v.set(o.as_tensor()).map_err(me)?;
@@ -389,7 +389,7 @@ impl Model {
     }
 
     /// A detached deep copy.
-    pub fn snapshot(&self) -> Result<Model, DescribeError> {
+    pub(crate) fn snapshot(&self) -> Result<Model, DescribeError> {
         let voters = self.voters.iter().map(|m| m.snapshot()).collect::<Result<Vec<_>, _>>()?;
         Ok(Model { voters, ..self.snapshot_single()? })
     }
@@ -404,7 +404,7 @@ impl Model {
     }
 
     /// Normalised features (K x DIM, row-major) as a tensor.
-    pub fn input_tensor(&self, feats: &[f32]) -> Result<Tensor, DescribeError> {
+    pub(crate) fn input_tensor(&self, feats: &[f32]) -> Result<Tensor, DescribeError> {
         if feats.is_empty() || feats.len() % DIM != 0 {
             return Err(DescribeError::Input(format!("{} feature values is not a positive multiple of {DIM}", feats.len())));
         }
@@ -500,7 +500,7 @@ impl Model {
     }
 
     /// A dropout mask (K x hidden) with keep probability 1 - p, scaled by 1 / (1 - p).
-    pub fn dropout_mask(&self, k: usize, p: f32, rng: &mut ChaCha8Rng) -> Result<Tensor, DescribeError> {
+    pub(crate) fn dropout_mask(&self, k: usize, p: f32, rng: &mut ChaCha8Rng) -> Result<Tensor, DescribeError> {
         let h = self.config.hidden;
         let keep = 1.0 - p;
         let m: Vec<f32> = (0..k * h).map(|_| if rng.random::<f32>() < keep { 1.0 / keep } else { 0.0 }).collect();

@@ -71,7 +71,7 @@ pub struct PhaseCounter {
 }
 
 /// Tensor names are saved with this prefix beside the description network's.
-pub const PREFIX: &str = "phase.";
+pub(crate) const PREFIX: &str = "phase.";
 
 impl PhaseCounter {
     fn shapes(c: &PhaseConfig, input: usize) -> Vec<(String, Vec<usize>)> {
@@ -118,7 +118,7 @@ impl PhaseCounter {
     }
 
     /// Rebuilds the counter from saved tensors (`phase.` prefix), checking shapes and values.
-    pub fn from_tensors(
+    pub(crate) fn from_tensors(
         config: PhaseConfig,
         joints: usize,
         tensors: &std::collections::HashMap<String, Tensor>,
@@ -138,7 +138,7 @@ impl PhaseCounter {
     }
 
     /// A detached deep copy.
-    pub fn snapshot(&self) -> Result<PhaseCounter, DescribeError> {
+    pub(crate) fn snapshot(&self) -> Result<PhaseCounter, DescribeError> {
         Ok(PhaseCounter { config: self.config.clone(), params: crate::tensor::detached_copy(&self.params)? })
     }
 
@@ -156,7 +156,7 @@ impl PhaseCounter {
 
     /// [`PhaseCounter::predict`] given the sequence's [`window_features`] under this counter's
     /// settings (computed once for several counters of the same settings).
-    pub fn predict_windows(&self, seq: &Sequence, f: &[f32]) -> Result<Vec<[f64; 2]>, DescribeError> {
+    pub(crate) fn predict_windows(&self, seq: &Sequence, f: &[f32]) -> Result<Vec<[f64; 2]>, DescribeError> {
         let t_n = seq.num_frames();
         if t_n == 0 {
             return Ok(Vec::new());
@@ -180,7 +180,7 @@ impl PhaseCounter {
 /// Window features of a prepared sequence (T x offsets x 2J, row-major): the pose signal smoothed
 /// (Gaussian, `sigma`), minus its mean pose, divided by the mean over coordinates of their
 /// standard deviations (one scale for all, so which joints move is kept), sampled at the offsets.
-pub fn window_features(seq: &Sequence, c: &PhaseConfig) -> Vec<f32> {
+pub(crate) fn window_features(seq: &Sequence, c: &PhaseConfig) -> Vec<f32> {
     let t_n = seq.num_frames();
     let d = seq.num_joints() * 2;
     let x = crate::signal::smooth_centre(&crate::signal::flat_frames(seq, 0, t_n), d, c.sigma);
@@ -200,7 +200,7 @@ pub fn window_features(seq: &Sequence, c: &PhaseConfig) -> Vec<f32> {
 }
 
 /// Per-frame training targets: (cos, sin) of the phase inside each annotated span, 0 elsewhere.
-pub fn phase_targets(t_n: usize, cycles: &[(usize, usize)]) -> Vec<[f32; 2]> {
+pub(crate) fn phase_targets(t_n: usize, cycles: &[(usize, usize)]) -> Vec<[f32; 2]> {
     let mut y = vec![[0.0f32; 2]; t_n];
     for &(s, e) in cycles {
         let e = e.min(t_n);
@@ -305,7 +305,7 @@ pub fn phase_count(pred: &[[f64; 2]], a: usize, b: usize, threshold: f64) -> (Ve
 /// `n` repetition spans over the active frames of a phase count: the k-th boundary is the first
 /// active frame at which the cumulative rotation reaches k / n of the total (a uniform split in
 /// phase, not in time); the spans run from the first active frame to one past the last.
-pub fn phase_spans(active: &[usize], cum: &[f64], total: f64, n: usize) -> Vec<(usize, usize)> {
+pub(crate) fn phase_spans(active: &[usize], cum: &[f64], total: f64, n: usize) -> Vec<(usize, usize)> {
     if active.is_empty() || n == 0 {
         return Vec::new();
     }

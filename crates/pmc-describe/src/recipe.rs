@@ -63,10 +63,10 @@ impl Augment {
 /// the stretched sequence) and the stretch factor.
 #[derive(Clone, Debug)]
 pub struct Variant {
-    pub factor: f64,
-    pub mirrored: bool,
-    pub feats: Vec<f32>,
-    pub spans: Vec<(usize, usize)>,
+    pub(crate) factor: f64,
+    pub(crate) mirrored: bool,
+    pub(crate) feats: Vec<f32>,
+    pub(crate) spans: Vec<(usize, usize)>,
 }
 
 impl Variant {
@@ -92,11 +92,11 @@ impl Variant {
 /// All variants of one video; `variants[0]` is the identity.
 #[derive(Clone, Debug)]
 pub struct Cached {
-    pub variants: Vec<Variant>,
+    pub(crate) variants: Vec<Variant>,
 }
 
 /// Extracts the units of every video under every variant of `aug` (identity first).
-pub fn build_cache(
+pub(crate) fn build_cache(
     videos: &[(Sequence, Labels)],
     kind: InputKind,
     ep: &ExtractParams,
@@ -128,15 +128,15 @@ pub fn build_cache(
 }
 
 /// A repetition with a known span: (start, end, concept, index of the token in the transcript).
-pub type Cycle = (usize, usize, String, usize);
+pub(crate) type Cycle = (usize, usize, String, usize);
 
 /// A training video as the epoch sampler sees it.
 #[derive(Clone, Debug)]
-pub struct Item {
-    pub video: usize,
-    pub transcript: Vec<String>,
+pub(crate) struct Item {
+    pub(crate) video: usize,
+    pub(crate) transcript: Vec<String>,
     /// Known repetition spans (annotated or pseudo-labelled), in order.
-    pub cycles: Vec<Cycle>,
+    pub(crate) cycles: Vec<Cycle>,
 }
 
 fn labels_of(tokens: &[String], concepts: &[String]) -> Result<Vec<usize>, DescribeError> {
@@ -185,7 +185,7 @@ fn piece(
 
 /// One epoch's examples: per item `crops_per_video` pieces (crops, or the whole video) and one
 /// whole video, plus `aug.mixes` mixes of 2-3 pieces of different concepts.
-pub fn epoch_examples(
+pub(crate) fn epoch_examples(
     items: &[Item],
     cache: &[Cached],
     concepts: &[String],
@@ -237,9 +237,8 @@ pub struct RecipeParams {
     pub input: InputKind,
     /// Primitive extraction of the training and described sequences (saved in the model's config).
     /// Default: [`ExtractParams::without_period_prior`] (lambda 20000, no period prior), not
-    /// today's `ExtractParams::default()`: 5-fold CV on repcount_dev measured the description worse
-    /// on the period-prior primitives (network counts MAE 0.507 vs 0.427, NormED 0.627 vs 0.543),
-    /// although those are more consistent per repetition.
+    /// `ExtractParams::default()`: the network describes better from those primitives, although
+    /// the period prior's are more consistent per repetition (figures in the crate README).
     pub extract: ExtractParams,
     pub augment: Augment,
     /// None: every annotated repetition; Some(k): k per concept.
@@ -313,7 +312,7 @@ pub struct RecipeReport {
 }
 
 /// Seed step between committee members ([`RecipeParams::committee`]).
-pub const COMMITTEE_SEED_STEP: u64 = 0x9E37_79B9_7F4A_7C15;
+pub(crate) const COMMITTEE_SEED_STEP: u64 = 0x9E37_79B9_7F4A_7C15;
 
 /// Trains a model on prepared, labelled videos with the recipe. `cache`: the output of
 /// [`build_cache`] for these videos with `p.input`, `p.extract`, `p.augment` (built here if None).

@@ -269,9 +269,9 @@ mod tests {
 
     #[test]
     fn peaks_of_a_sine_are_its_maxima() {
-        let sig: Vec<f64> = (0..300).map(|i| (i as f64 * std::f64::consts::TAU / 50.0).sin()).collect();
-        let p = peaks(&sig, 50, 0.4, 25);
-        assert_eq!(p, vec![12, 62, 112, 162, 212, 262]);
+        let sig: Vec<f64> = (0..300).map(|i| (i as f64 * std::f64::consts::TAU / 40.0).sin()).collect();
+        let p = peaks(&sig, 40, 0.4, 20);
+        assert_eq!(p, (0..8).map(|k| 10 + 40 * k).collect::<Vec<usize>>());
         assert_eq!(percentile(&[5.0, 1.0, 3.0], 0.5), 3.0);
         assert!(peaks(&[1.0; 20], 5, 0.4, 2).is_empty());
     }

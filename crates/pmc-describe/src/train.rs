@@ -21,11 +21,11 @@ pub struct Example {
 }
 
 impl Example {
-    pub fn num_units(&self) -> usize {
+    pub(crate) fn num_units(&self) -> usize {
         self.feats.len() / crate::features::DIM
     }
     /// Whether the 2K - 1 lattice can hold the transcript.
-    pub fn feasible(&self) -> bool {
+    pub(crate) fn feasible(&self) -> bool {
         let k = self.num_units();
         k > 0 && min_positions(&self.labels) <= 2 * k - 1
     }
@@ -109,7 +109,7 @@ fn normalised(model: &Model, ex: &Example) -> Vec<f32> {
 }
 
 /// Mean CTC loss per token over examples (infeasible ones skipped).
-pub fn mean_loss(model: &Model, examples: &[Example]) -> Result<f64, DescribeError> {
+pub(crate) fn mean_loss(model: &Model, examples: &[Example]) -> Result<f64, DescribeError> {
     let mut tot = 0.0;
     let mut n = 0.0;
     for ex in examples.iter().filter(|e| e.feasible()) {
@@ -122,7 +122,7 @@ pub fn mean_loss(model: &Model, examples: &[Example]) -> Result<f64, DescribeErr
 }
 
 /// Mean over examples of edit distance(greedy decoding, labels) / len(labels).
-pub fn mean_ned(model: &Model, examples: &[Example]) -> Result<f64, DescribeError> {
+pub(crate) fn mean_ned(model: &Model, examples: &[Example]) -> Result<f64, DescribeError> {
     let mut tot = 0.0;
     for ex in examples {
         let (z, t, v) = model.logits(&normalised(model, ex))?;
@@ -149,7 +149,7 @@ pub fn train(
 /// Trains `model` in place on examples drawn afresh for every epoch by `epoch_set` (augmentation);
 /// keeps the parameters of the epoch with the best validation loss (or the last epoch when `val`
 /// is empty). `progress` is called once per epoch.
-pub fn train_epochs(
+pub(crate) fn train_epochs(
     model: &mut Model,
     epoch_set: &mut dyn FnMut(usize) -> Result<Vec<Example>, DescribeError>,
     val: &[Example],
@@ -241,44 +241,15 @@ pub fn fit_norm(examples: &[Example]) -> FeatureNorm {
 }
 
 /// A labelled, prepared (canonical) sequence.
-pub struct Video<'a> {
+pub(crate) struct Video<'a> {
     pub seq: &'a Sequence,
     pub labels: &'a Labels,
-}
-
-/// Single repetitions: each chosen cycle `(video, cycle index)` sliced out, transcript `c x1`.
-pub fn single_examples(
-    videos: &[Video],
-    chosen: &[(usize, usize)],
-    units: &dyn Fn(&Sequence) -> Result<Vec<Unit>, DescribeError>,
-    concepts: &[String],
-) -> Result<Vec<Example>, DescribeError> {
-    let mut out = Vec::new();
-    for &(vi, ci) in chosen {
-        let v = &videos[vi];
-        let (a, b) = v.labels.cycles[ci];
-        if b <= a + 1 || b > v.seq.num_frames() {
-            continue;
-        }
-        let u = units(&v.seq.slice(a, b))?;
-        out.push(example(&u, &[v.labels.cycle_types[ci].clone()], concepts)?);
-    }
-    Ok(out)
-}
-
-/// Whole sequences with their transcripts.
-pub fn whole_examples(
-    videos: &[Video],
-    units: &dyn Fn(&Sequence) -> Result<Vec<Unit>, DescribeError>,
-    concepts: &[String],
-) -> Result<Vec<Example>, DescribeError> {
-    videos.iter().map(|v| example(&units(v.seq)?, &v.labels.cycle_types, concepts)).collect()
 }
 
 /// A mix: the frames and the labels of runs of complete repetitions of 2-3 different exercises
 /// from different videos, concatenated (the repcount_dev_mix recipe). `cycles[v]` are the
 /// repetition spans of video v to draw from (annotated, or from forced alignment).
-pub fn make_mix(
+pub(crate) fn make_mix(
     videos: &[Video],
     cycles: &[Vec<(usize, usize, String)>],
     rng: &mut ChaCha8Rng,
@@ -326,6 +297,6 @@ pub fn make_mix(
 }
 
 /// Annotated cycles of a video as (start, end, concept).
-pub fn annotated_cycles(l: &Labels) -> Vec<(usize, usize, String)> {
+pub(crate) fn annotated_cycles(l: &Labels) -> Vec<(usize, usize, String)> {
     l.cycles.iter().zip(&l.cycle_types).map(|(&(a, b), c)| (a, b, c.clone())).collect()
 }

@@ -30,6 +30,7 @@ pub enum Sub {
 #[command(after_help = "Examples:\n  pmc concepts learn ../shared/data/repcount_dev -o models/default/concepts.json --start-poses none --groups 1\n  pmc concepts learn ../shared/data/repcount_dev -o lib.json   # stores real start poses: local use only\n  pmc concepts learn ../shared/data/repcount_dev --from aligned -o lib.json")]
 pub struct LearnArgs {
     pub dataset: PathBuf,
+    /// Input format (auto: detected from the path and content).
     #[arg(long, default_value = "auto", value_parser = common::parse_format)]
     pub format: Format,
     /// Description model directory (its primitive extraction parameters are used, and with
@@ -76,6 +77,7 @@ pub struct LearnArgs {
     /// Frame rate the dataset's durations are taken to be in (RepCount records none).
     #[arg(long, default_value_t = 30.0)]
     pub fps: f64,
+    /// Output library JSON.
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
 }

@@ -12,6 +12,7 @@ use std::time::Instant;
 #[command(after_help = "Examples:\n  pmc describe ../shared/data/sports2d_demo/reference_keypoints_mediapipe_box_person.json\n  pmc describe ../shared/data/repcount_dev --json > programs.jsonl\n  pmc describe clip.json --model models/mine\n  pmc describe ../shared/data/sports2d_demo/sports2d_demo.mp4 --roi 360,0,640,600 --frames 0-119 --json")]
 pub struct Args {
     pub input: PathBuf,
+    /// Input format (auto: detected from the path and content).
     #[arg(long, default_value = "auto", value_parser = common::parse_format)]
     pub format: Format,
     /// Model directory (config.json + model.safetensors); default: the bundled models/default.

@@ -17,6 +17,7 @@ use std::path::PathBuf;
 #[command(after_help = "Examples:\n  pmc edit clip.json --ops 'count 1 8' -o longer.npy\n  pmc edit ../shared/data/repcount_dev --sequence stu8_42.mp4 --use-labels --ops 'count 1 3; insert 2 squat x2' -o e.json --gif before_after.gif\n  pmc edit clip.json --program 'squat x2; jump_jack x5' -o e.npy\n\nOperations (blocks numbered from 1, applied in order): count K N; delete K; insert K CONCEPT xN (before block K; K = blocks + 1 appends); replace K CONCEPT; speed K F.")]
 pub struct Args {
     pub input: PathBuf,
+    /// Input format (auto: detected from the path and content).
     #[arg(long, default_value = "auto", value_parser = common::parse_format)]
     pub format: Format,
     /// Which sequence of a dataset (its name); default: the only one.
@@ -31,12 +32,16 @@ pub struct Args {
     /// Use the input's annotated repetitions instead of describing it.
     #[arg(long)]
     pub use_labels: bool,
+    /// Concept library; default: the bundled models/default/concepts.json.
     #[arg(long)]
     pub concepts: Option<PathBuf>,
+    /// Description model directory; default: the bundled model.
     #[arg(long)]
     pub model: Option<PathBuf>,
+    /// Seed of the sampled repetitions (same seed, same output).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Covariance factor of sampled repetitions (0 = the concept means, 1 = the learnt spread).
     #[arg(long = "cov-f", default_value_t = 0.01)]
     pub cov_f: f64,
     /// Start pose of each inserted block of sampled repetitions: `real` (the stored start pose,
@@ -48,6 +53,7 @@ pub struct Args {
     pub start: pmc_concepts::StartPose,
     #[command(flatten)]
     pub describe: super::describe::DescribeFlags,
+    /// Output keypoints (.json, .csv or .npy).
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
     /// Render before (left) and after (right) side by side.

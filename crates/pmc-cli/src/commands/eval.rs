@@ -32,12 +32,14 @@ pub enum EvalCmd {
 #[command(after_help = "Examples:\n  RAYON_NUM_THREADS=1 pmc eval describe ../shared/data/repcount_dev --folds 5 --baselines\n  pmc eval describe data/ --singles-per-concept 5 --json")]
 pub struct DescribeArgs {
     pub dataset: PathBuf,
+    /// Input format (auto: detected from the path and content).
     #[arg(long, default_value = "auto", value_parser = common::parse_format)]
     pub format: Format,
     /// Evaluate this trained model on the whole dataset instead of cross-validating (only valid
     /// on data the model was not trained on).
     #[arg(long)]
     pub model: Option<PathBuf>,
+    /// Cross-validation folds over the videos.
     #[arg(long, default_value_t = 5)]
     pub folds: usize,
     /// Mixes built from each validation fold.
@@ -54,6 +56,7 @@ pub struct DescribeArgs {
     /// Write the full JSON report here.
     #[arg(long)]
     pub json_out: Option<PathBuf>,
+    /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
     #[command(flatten)]

@@ -48,8 +48,10 @@ pub struct SynthesisArgs {
     /// `--model models/default` to use it anyway).
     #[arg(long)]
     pub model: Option<PathBuf>,
+    /// Seeded runs the metrics are averaged over.
     #[arg(long, default_value_t = 20)]
     pub runs: usize,
+    /// Suite seed: every run's draws are derived from it (same seed, same report).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Print the report as one JSON object.
@@ -88,12 +90,16 @@ pub struct SynthesisArgs {
 #[command(after_help = "Example:\n  RAYON_NUM_THREADS=1 pmc eval train-classifier ../shared/data/repcount_dev -o models/classifier")]
 pub struct TrainClassifierArgs {
     pub dataset: PathBuf,
+    /// Output classifier directory (config.json + model.safetensors).
     #[arg(short, long, default_value = "models/classifier")]
     pub output: PathBuf,
+    /// Training epochs.
     #[arg(long, default_value_t = 40)]
     pub epochs: usize,
+    /// Seed of the initialisation and draws (same seed, same classifier).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Hold out every N-th video of each exercise.
     #[arg(long, default_value_t = 4)]
     pub split_every: usize,
 }
@@ -137,7 +143,7 @@ pub fn run_train(a: TrainClassifierArgs) -> Result<()> {
 }
 
 /// `pmc train`'s default recipe on the training videos of the split, one model (not a
-/// committee: the suite's 10-minute budget; its numbers were measured so).
+/// committee, to keep the suite within its 10-minute budget).
 fn train_split_model(train_ds: &Dataset, seed: u64) -> Result<(Model, String)> {
     let opts = super::train::RecipeOpts { seed, committee: 1, ..Default::default() };
     let (videos, concepts) = super::train::labelled_videos(train_ds)?;

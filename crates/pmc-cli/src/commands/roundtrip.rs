@@ -22,6 +22,7 @@ pub struct Args {
     /// Number of random programs.
     #[arg(long, default_value_t = 100)]
     pub programs: usize,
+    /// Seed of the random programs and their synthesis.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Most blocks per program.
@@ -30,6 +31,7 @@ pub struct Args {
     /// Most repetitions per block.
     #[arg(long, default_value_t = 5)]
     pub max_count: usize,
+    /// Covariance factor of sampled repetitions (0 = the concept means, 1 = the learnt spread).
     #[arg(long = "cov-f", default_value_t = 0.01)]
     pub cov_f: f64,
     /// Start pose of each sampled block: `real` (a learnt occurrence's own start pose, a real body

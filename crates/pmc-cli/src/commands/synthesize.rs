@@ -16,6 +16,7 @@ pub struct Args {
     /// Concept library; default: the bundled models/default/concepts.json.
     #[arg(long)]
     pub concepts: Option<PathBuf>,
+    /// Seed of the sampled repetitions (same seed, same output).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Variance scale of the samples: N(mu, cov_f * sigma^2).
@@ -25,6 +26,7 @@ pub struct Args {
     /// and camera view) or `gaussian` (drawn around the library's mean start pose).
     #[arg(long, default_value_t = pmc_concepts::synth::DEFAULT_START)]
     pub start: pmc_concepts::StartPose,
+    /// Frame rate of the output.
     #[arg(long, default_value_t = 30.0)]
     pub fps: f64,
     /// Frames the first pose is held before the first repetition and the last after the last.

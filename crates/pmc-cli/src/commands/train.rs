@@ -17,6 +17,7 @@ pub struct Args {
     /// Output model directory (model.safetensors + config.json).
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Input format (auto: detected from the path and content).
     #[arg(long, default_value = "auto", value_parser = common::parse_format)]
     pub format: Format,
     #[command(flatten)]
@@ -32,6 +33,7 @@ pub struct RecipeOpts {
     /// Context window in units (odd).
     #[arg(long, default_value_t = 9)]
     pub ws: usize,
+    /// Hidden units of the network.
     #[arg(long, default_value_t = 48)]
     pub hidden: usize,
     /// Temporal context module: conv or attention.
@@ -44,6 +46,7 @@ pub struct RecipeOpts {
     /// Low-resource recipe: boundary annotations of only k repetitions per concept.
     #[arg(long)]
     pub singles_per_concept: Option<usize>,
+    /// Self-training rounds of the low-resource recipe (--singles-per-concept).
     #[arg(long, default_value_t = 2)]
     pub self_train_rounds: usize,
     /// Mixes built from the training videos, per epoch.
@@ -61,8 +64,10 @@ pub struct RecipeOpts {
     /// No augmentation at all: identity variant, whole videos + mixes only, no crops.
     #[arg(long)]
     pub no_augment: bool,
+    /// Dropout after the unit encoder in training.
     #[arg(long, default_value_t = 0.2)]
     pub dropout: f32,
+    /// AdamW weight decay.
     #[arg(long, default_value_t = 0.05)]
     pub weight_decay: f64,
     /// Standard deviation of the feature noise in training.
@@ -72,12 +77,16 @@ pub struct RecipeOpts {
     /// greedy-decoding NormED.
     #[arg(long)]
     pub select_by_loss: bool,
+    /// Most training epochs per round.
     #[arg(long, default_value_t = 60)]
     pub epochs: usize,
+    /// Learning rate.
     #[arg(long, default_value_t = 2e-3)]
     pub lr: f64,
+    /// Epochs without improvement before early stopping.
     #[arg(long, default_value_t = 10)]
     pub patience: usize,
+    /// Seed of the split, initialisation and draws (same seed, same model).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Models in the trained committee: complete models (network, feature normalisation, phase
@@ -189,8 +198,8 @@ impl RecipeOpts {
             hidden: self.hidden,
             context: self.context,
             input: self.units,
-            // Saved in the model's config.json; the recipe's extraction (no period prior: it
-            // measured worse for description, see pmc-describe's RecipeParams).
+            // Saved in the model's config.json; the recipe's extraction (no period prior, see
+            // pmc-describe's RecipeParams).
             extract: pmc_describe::recipe::RecipeParams::default().extract,
             augment,
             singles_per_concept: self.singles_per_concept,
