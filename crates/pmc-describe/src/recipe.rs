@@ -59,12 +59,11 @@ impl Augment {
     }
 }
 
-/// One augmentation variant of a video: raw unit features and each unit's frame span (frames of
-/// the stretched sequence) and the stretch factor.
+/// One augmentation variant of a video (stretched, possibly mirrored): raw unit features and each
+/// unit's frame span (frames of the stretched sequence) and the stretch factor.
 #[derive(Clone, Debug)]
 pub struct Variant {
     pub(crate) factor: f64,
-    pub(crate) mirrored: bool,
     pub(crate) feats: Vec<f32>,
     pub(crate) spans: Vec<(usize, usize)>,
 }
@@ -116,7 +115,6 @@ pub(crate) fn build_cache(
                     let u = kind.units(&seq, ep)?;
                     variants.push(Variant {
                         factor: seq.num_frames() as f64 / s.num_frames().max(1) as f64,
-                        mirrored: m,
                         feats: unit_features(&u)?,
                         spans: u.iter().map(|x| (x.start_frame, x.end_frame)).collect(),
                     });
