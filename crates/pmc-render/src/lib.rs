@@ -674,7 +674,7 @@ pub fn render_contact_sheet(scene: &Scene, opts: &RenderOptions, sheet: &SheetOp
     let frames: Vec<usize> = (a..b).step_by(every).collect();
     if frames.len() > sheet.max_cells.max(1) {
         return Err(RenderError::Option(format!(
-            "a contact sheet of every {every}th frame has {} cells, more than {}; draw fewer frames (a larger every)",
+            "a contact sheet of every {every}th frame has {} cells, more than max_cells {}; draw fewer frames (a larger every, a shorter range) or raise max_cells",
             frames.len(),
             sheet.max_cells
         )));
@@ -816,19 +816,29 @@ pub fn write_mp4(scene: &Scene, opts: &RenderOptions, path: &Path, ffmpeg: &Path
     }
     if !out.status.success() || pipe_err.is_some() {
         cleanup();
-        let msg = String::from_utf8_lossy(&out.stderr).trim().lines().last().unwrap_or("").to_string();
-        return Err(RenderError::Ffmpeg(format!(
-            "{} ({}){}",
-            if msg.is_empty() { "no message".to_string() } else { msg },
-            out.status,
-            pipe_err.map(|e| format!("; pipe: {e}")).unwrap_or_default()
-        )));
+        return Err(RenderError::Ffmpeg(ffmpeg_failure(path, &out.stderr, &out.status, pipe_err.as_ref())));
     }
     std::fs::rename(&tmp, path).map_err(|e| {
         cleanup();
         io_err(path, format!("cannot write: {e}"))
     })?;
     Ok(AnimationInfo { frames: frames.len(), width: o.width, height: o.height, fps })
+}
+
+/// One line on a failed ffmpeg run: the output file, the last (at most two) non-empty lines of
+/// ffmpeg's stderr, its exit status and, when frames could not be written, the pipe error. A
+/// broken pipe is only reported where the calling process ignores SIGPIPE (Rust's default; a
+/// program that restores the default action must ignore it around [`write_mp4`]).
+fn ffmpeg_failure(path: &Path, stderr: &[u8], status: &std::process::ExitStatus, pipe_err: Option<&std::io::Error>) -> String {
+    let text = String::from_utf8_lossy(stderr);
+    let lines: Vec<&str> = text.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+    let said = lines[lines.len().saturating_sub(2)..].join("; ");
+    format!(
+        "writing {}: {} ({status}){}",
+        path.display(),
+        if said.is_empty() { "no message on stderr" } else { &said },
+        pipe_err.map(|e| format!("; could not send frames: {e}")).unwrap_or_default()
+    )
 }
 
 #[cfg(test)]

@@ -228,6 +228,38 @@ fn missing_ffmpeg_is_a_clear_error() {
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "no temporary file left");
 }
 
+/// A stand-in for ffmpeg that reads nothing, complains on stderr and exits 1 (as ffmpeg does
+/// without an encoder or with an unwritable output).
+#[cfg(unix)]
+fn failing_ffmpeg(dir: &Path) -> PathBuf {
+    use std::os::unix::fs::PermissionsExt;
+    let p = dir.join("fake-ffmpeg.sh");
+    std::fs::write(&p, "#!/bin/sh\necho 'first complaint' >&2\necho \"Unknown encoder 'libx264'\" >&2\nexit 1\n").unwrap();
+    std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).unwrap();
+    p
+}
+
+#[cfg(unix)]
+#[test]
+fn ffmpeg_exiting_early_is_a_one_line_error_naming_the_output() {
+    // Frames of 480 x 480 RGBA overflow the pipe buffer, so the writer meets the closed pipe
+    // (SIGPIPE is ignored in Rust test binaries: the write returns EPIPE).
+    let bin = tempfile::tempdir().unwrap();
+    let fake = failing_ffmpeg(bin.path());
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("out.mp4");
+    let s = figure(8);
+    let e = write_mp4(&Scene::new(&s), &opts(480, 480), &path, &fake).unwrap_err();
+    let msg = e.to_string();
+    assert!(matches!(e, RenderError::Ffmpeg(_)), "{msg}");
+    assert!(msg.contains(&path.display().to_string()), "names the output: {msg}");
+    assert!(msg.contains("Unknown encoder 'libx264'") && msg.contains("first complaint"), "ffmpeg's last lines: {msg}");
+    assert!(msg.contains("exit status: 1"), "{msg}");
+    assert!(!msg.contains('\n'), "one line: {msg}");
+    assert!(!path.exists());
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "no temporary file left");
+}
+
 #[test]
 fn mp4_through_ffmpeg_when_installed() {
     // Runs only where ffmpeg is installed; elsewhere the missing-ffmpeg test covers the error path.

@@ -126,7 +126,24 @@ pub fn run(a: Args) -> Result<()> {
 /// phase counter on every block).
 pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) -> Result<()> {
     const FRAMES: usize = 1800;
+    // An explicitly given dataset must be one; only the absent default falls back to simulated data.
+    let given = dataset.is_some();
     let dir = dataset.unwrap_or_else(|| PathBuf::from("../shared/data/repcount_dev"));
+    if given && !pmc_io::is_repcount_dir(&dir) {
+        let why = if !dir.exists() {
+            "no such file or directory"
+        } else if !dir.is_dir() {
+            "not a directory"
+        } else {
+            "not a RepCount dataset"
+        };
+        anyhow::bail!(
+            "{}: {why} (bench describe needs a RepCount-layout dataset with {} and {}; omit DATASET to benchmark simulated data)",
+            dir.display(),
+            pmc_io::repcount::KEYPOINTS_FILE,
+            pmc_io::repcount::INDEX_FILE
+        );
+    }
     let (mut seq, what) = if pmc_io::is_repcount_dir(&dir) {
         let ds = pmc_io::read_repcount(&dir)?;
         let mut it = ds.items.iter().filter(|i| i.sequence.missing_fraction() < 0.5).cycle();

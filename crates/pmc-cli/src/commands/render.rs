@@ -10,8 +10,9 @@ use std::path::{Path, PathBuf};
 #[derive(clap::Args)]
 #[command(after_help = "Output (from the extension of -o, or --to):\n  \
 .gif  animated, looping; frame delay from --fps (default: the sequence's, else 30) and --stride\n  \
-.png  a contact sheet of every --every-th frame (auto: at most --max-cells cells); a single frame\n        \
-when --frames selects one frame\n  \
+.png  a contact sheet of every --every-th frame (auto: at most --max-cells cells, default 24; with\n        \
+--every at most 400 unless --max-cells says otherwise); a single frame when --frames selects one\n        \
+frame\n  \
 .mp4  H.264 through ffmpeg (must be installed: apt-get install ffmpeg)\n\n\
 --over VIDEO draws the skeleton over the video's frames, in its pixel coordinates (keypoints from\n  \
 `pmc pose`, or INPUT the video itself, tracked with --model/--roi); sequence frame t lies on video\n  \
@@ -26,7 +27,7 @@ program.\n\n\
 Examples:\n  \
 pmc simulate --program \"squat x4, jump_jack x6\" -o demo.json && pmc render demo.json -o demo.gif --segments-from-labels\n  \
 pmc render ../shared/data/repcount_dev --sequence 3 -o rc3.png --segments-from-labels --every 10\n  \
-pmc render input.json --over reconstruction.json -o compare.mp4 --fps 30\n  \
+pmc edit demo.json --ops 'speed 1 1.5' -o edited.json && pmc render demo.json --over edited.json -o compare.mp4 --fps 30\n  \
 pmc render demo.json -o frame.png --frames 40-41 --size 640x480\n  \
 pmc render demo.json -o primitives.gif --segments primitives.json --stride 2 --fit canonical\n  \
 pmc primitives demo.json -o prog.json && pmc render demo.json --primitives prog.json -o recon.gif\n  \
@@ -95,9 +96,9 @@ pub struct Args {
     /// Contact sheet cell size WxH.
     #[arg(long, default_value = "200x220", value_parser = parse_size)]
     pub cell: (u32, u32),
-    /// Contact sheet: most cells.
-    #[arg(long, default_value_t = 24)]
-    pub max_cells: usize,
+    /// Contact sheet: most cells (default 24; with --every, 400).
+    #[arg(long)]
+    pub max_cells: Option<usize>,
     /// No timeline bar.
     #[arg(long)]
     pub no_timeline: bool,
@@ -107,6 +108,52 @@ pub struct Args {
     /// The ffmpeg program for .mp4.
     #[arg(long, default_value = "ffmpeg")]
     pub ffmpeg: PathBuf,
+}
+
+/// Most contact-sheet cells without --max-cells: the automatic choice of --every aims at
+/// `AUTO_MAX_CELLS`; an explicit --every may draw up to `EVERY_MAX_CELLS`.
+const AUTO_MAX_CELLS: usize = 24;
+const EVERY_MAX_CELLS: usize = 400;
+
+/// Ignores SIGPIPE while it lives and then restores the previous action.
+///
+/// `main` restores the default action of SIGPIPE (terminate), so a write into the stdin of an
+/// ffmpeg that already exited (no encoder, unwritable output) would kill pmc silently (exit 141)
+/// before `write` could return EPIPE. Polling `try_wait` before each write is racy (ffmpeg may exit
+/// between the check and the write), and a writer thread does not help (the default action ends
+/// the whole process). With SIGPIPE ignored for the duration of the encoding the write returns
+/// EPIPE, `pmc_render::write_mp4` reports it with ffmpeg's stderr and removes its temporary file.
+/// The disposition is process-wide, which is fine here: the command does nothing else meanwhile,
+/// and children are unaffected (std resets SIGPIPE to the default in every spawned child).
+#[cfg(unix)]
+struct SigpipeIgnored(Option<libc::sighandler_t>);
+
+#[cfg(unix)]
+impl SigpipeIgnored {
+    fn new() -> SigpipeIgnored {
+        // SAFETY: `signal` only changes this process's disposition of SIGPIPE; no Rust memory.
+        let old = unsafe { libc::signal(libc::SIGPIPE, libc::SIG_IGN) };
+        SigpipeIgnored(if old == libc::SIG_ERR { None } else { Some(old) })
+    }
+}
+
+#[cfg(unix)]
+impl Drop for SigpipeIgnored {
+    fn drop(&mut self) {
+        if let Some(old) = self.0 {
+            // SAFETY: as in `new`, restoring the action that was in place before.
+            unsafe {
+                libc::signal(libc::SIGPIPE, old);
+            }
+        }
+    }
+}
+
+/// Writes the MP4 with SIGPIPE ignored (see [`SigpipeIgnored`]).
+fn write_mp4(scene: &Scene, opts: &RenderOptions, output: &Path, ffmpeg: &Path) -> pmc_render::Result<pmc_render::AnimationInfo> {
+    #[cfg(unix)]
+    let _ignored = SigpipeIgnored::new();
+    pmc_render::write_mp4(scene, opts, output, ffmpeg)
 }
 
 /// The colour of the input drawn over a reconstruction (`--primitives`).
@@ -417,7 +464,7 @@ pub fn run(a: Args) -> Result<()> {
             let info = if kind == OutputKind::Gif {
                 pmc_render::write_gif(&scene, &opts, &a.output)?
             } else {
-                pmc_render::write_mp4(&scene, &opts, &a.output, &a.ffmpeg)?
+                write_mp4(&scene, &opts, &a.output, &a.ffmpeg)?
             };
             let bytes = std::fs::metadata(&a.output).map(|m| m.len()).unwrap_or(0);
             println!(
@@ -438,12 +485,25 @@ pub fn run(a: Args) -> Result<()> {
                 pmc_render::write_png_frame(&scene, &opts, t, &a.output)?;
                 println!("wrote {}: frame {t}, {}x{}; {what}", a.output.display(), opts.width, opts.height);
             } else {
+                let max_cells = a.max_cells.unwrap_or(if a.every.is_some_and(|e| e > 0) { EVERY_MAX_CELLS } else { AUTO_MAX_CELLS });
+                if let Some(every) = a.every.filter(|e| *e > 0) {
+                    // The cells an explicit --every asks for, with the options to change it.
+                    let n = seq.num_frames();
+                    let (s, e) = opts.frames.map_or((0, n), |(s, e)| (s, e.min(n)));
+                    let cells = e.saturating_sub(s).div_ceil(every);
+                    if cells > max_cells {
+                        bail!(
+                            "{}: a contact sheet of every {every}th frame of frames {s}-{e} has {cells} cells, more than --max-cells {max_cells}; use a larger --every, a shorter --frames or a larger --max-cells",
+                            a.output.display()
+                        );
+                    }
+                }
                 let sheet = SheetOptions {
                     every: a.every.unwrap_or(0),
                     cols: a.cols.unwrap_or(0),
                     cell_width: a.cell.0,
                     cell_height: a.cell.1,
-                    max_cells: a.max_cells,
+                    max_cells,
                 };
                 let frames = pmc_render::write_contact_sheet(&scene, &opts, &sheet, &a.output)?;
                 let step = if frames.len() > 1 { frames[1] - frames[0] } else { 1 };
