@@ -16,6 +16,19 @@ use crate::DescribeError;
 /// Index of the CTC blank symbol.
 pub const BLANK: usize = 0;
 
+/// Label symbols of concept names: `concepts[k]` is symbol k + 1 (0 is the blank); an unknown
+/// name is an error listing the known ones.
+pub(crate) fn label_symbols(tokens: &[String], concepts: &[String]) -> Result<Vec<usize>, DescribeError> {
+    tokens
+        .iter()
+        .map(|t| {
+            concepts.iter().position(|c| c == t).map(|i| i + 1).ok_or_else(|| {
+                DescribeError::Input(format!("unknown concept '{t}' (known: {})", concepts.join(", ")))
+            })
+        })
+        .collect()
+}
+
 fn log_add(a: f64, b: f64) -> f64 {
     if a == f64::NEG_INFINITY {
         return b;

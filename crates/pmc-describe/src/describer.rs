@@ -5,7 +5,7 @@
 //! decoding, forced alignment ([`Describer::decode`]) and the count refinement
 //! ([`crate::refine`]); a committee keeps the medoid of its members' descriptions.
 
-use crate::ctc::{beam_decode, force_align, greedy_decode, positions_to_primitives, AlignedToken};
+use crate::ctc::{beam_decode, force_align, greedy_decode, label_symbols, positions_to_primitives, AlignedToken};
 use crate::description::{Block, Description, Repetition};
 use crate::features::Unit;
 use crate::model::Model;
@@ -60,9 +60,7 @@ impl<'m> Describer<'m> {
     /// The description of a sequence from any source (raw keypoints, any layout): named after
     /// the sequence, spans in its frames.
     pub fn describe(&self, seq: &Sequence) -> Result<Description, DescribeError> {
-        let prep = crate::features::prepare(seq)?;
-        let units = self.model.units(&prep)?;
-        let mut d = self.describe_units(&prep, &units)?;
+        let mut d = self.describe_prepared(&crate::features::prepare(seq)?)?;
         d.name = seq.source.name.clone();
         Ok(d)
     }
@@ -106,8 +104,10 @@ impl<'m> Describer<'m> {
     pub fn align(&self, seq: &Sequence, tokens: &[String]) -> Result<Description, DescribeError> {
         let prep = crate::features::prepare(seq)?;
         let units = self.model.units(&prep)?;
-        let labels = self.model.labels(tokens)?;
-        Ok(Description { name: seq.source.name.clone(), num_frames: seq.num_frames(), program: align_units(self.model, &units, &labels)? })
+        let labels = label_symbols(tokens, &self.model.config.concepts)?;
+        let (z, t, v) = self.model.logits(&self.model.features(&units)?)?;
+        let program = aligned_blocks(self.model, &units, (&z, t, v), &labels)?;
+        Ok(Description { name: seq.source.name.clone(), num_frames: seq.num_frames(), program })
     }
 }
 
@@ -119,20 +119,14 @@ fn decode(model: &Model, units: &[Unit], name: &str, num_frames: usize, beam: us
     let f = model.features(units)?;
     let (z, t, v) = model.logits(&f)?;
     let labels = if beam <= 1 { greedy_decode(&z, t, v)? } else { beam_decode(&z, t, v, beam)?.0 };
-    let program = if labels.is_empty() {
-        Vec::new()
-    } else {
-        let (toks, _) = force_align(&z, t, v, &labels)?;
-        tokens_to_program(model, units, &toks)
-    };
+    let program = if labels.is_empty() { Vec::new() } else { aligned_blocks(model, units, (&z, t, v), &labels)? };
     Ok(Description { name: name.to_string(), num_frames, program })
 }
 
-/// The blocks of a forced alignment of label symbols (1-based concept indices) to `units`.
-pub(crate) fn align_units(model: &Model, units: &[Unit], labels: &[usize]) -> Result<Vec<Block>, DescribeError> {
-    let f = model.features(units)?;
-    let (z, t, v) = model.logits(&f)?;
-    let (toks, _) = force_align(&z, t, v, labels)?;
+/// The blocks of the forced alignment of label symbols to `units`, given the network's logits
+/// for them (row-major T x V).
+pub(crate) fn aligned_blocks(model: &Model, units: &[Unit], (z, t, v): (&[f32], usize, usize), labels: &[usize]) -> Result<Vec<Block>, DescribeError> {
+    let (toks, _) = force_align(z, t, v, labels)?;
     Ok(tokens_to_program(model, units, &toks))
 }
 
@@ -151,7 +145,7 @@ fn medoid<T: PartialEq>(seqs: &[Vec<T>]) -> usize {
 /// midpoint between the centres of spikes i - 1 and i to the midpoint between spikes i and i + 1;
 /// the first and last extend half the block's median spike spacing outwards (clamped to the
 /// sequence and to the neighbouring blocks). A single-repetition block keeps its emitted units.
-pub(crate) fn tokens_to_program(
+fn tokens_to_program(
     model: &Model,
     units: &[Unit],
     tokens: &[AlignedToken],

@@ -485,20 +485,6 @@ impl Model {
         Ok(f)
     }
 
-    /// Label symbols (1-based concept indices) of concept names; an unknown name is an error
-    /// listing the known ones.
-    pub fn labels(&self, tokens: &[String]) -> Result<Vec<usize>, DescribeError> {
-        let c = &self.config.concepts;
-        tokens
-            .iter()
-            .map(|t| {
-                c.iter().position(|x| x == t).map(|i| i + 1).ok_or_else(|| {
-                    DescribeError::Input(format!("the model has no concept '{t}' (known: {})", c.join(", ")))
-                })
-            })
-            .collect()
-    }
-
     /// A dropout mask (K x hidden) with keep probability 1 - p, scaled by 1 / (1 - p).
     pub(crate) fn dropout_mask(&self, k: usize, p: f32, rng: &mut ChaCha8Rng) -> Result<Tensor, DescribeError> {
         let h = self.config.hidden;

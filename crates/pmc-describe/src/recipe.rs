@@ -11,10 +11,10 @@
 //!   for the rest, then self-training rounds (align, extract, filter, retrain) while the
 //!   early-stopping loss improves.
 
-use crate::ctc::force_align;
+use crate::ctc::label_symbols;
 use crate::features::{mirror, resample, unit_features, Unit, DIM};
 use crate::model::{Context, InputKind, Model, ModelConfig};
-use crate::describer::tokens_to_program;
+use crate::describer::aligned_blocks;
 use crate::train::{train_epochs, EpochLog, Example, TrainParams};
 use crate::DescribeError;
 use pmc_motion::{Labels, Sequence};
@@ -137,15 +137,6 @@ pub(crate) struct Item {
     pub(crate) cycles: Vec<Cycle>,
 }
 
-fn labels_of(tokens: &[String], concepts: &[String]) -> Result<Vec<usize>, DescribeError> {
-    tokens
-        .iter()
-        .map(|t| {
-            concepts.iter().position(|c| c == t).map(|i| i + 1).ok_or_else(|| DescribeError::Input(format!("unknown concept '{t}'")))
-        })
-        .collect()
-}
-
 /// A random piece of an item: a crop of consecutive known repetitions (when it has any, with
 /// probability 1 - p_whole) or the whole video. Returns (raw features, tokens).
 fn piece(
@@ -196,7 +187,7 @@ pub(crate) fn epoch_examples(
         for k in 0..n + usize::from(!it.cycles.is_empty()) {
             let pw = if k == n { 1.0 } else { 0.0 };
             if let Some((f, t)) = piece(it, cache, aug, pw, rng) {
-                out.push(Example { feats: f, labels: labels_of(&t, concepts)? });
+                out.push(Example { feats: f, labels: label_symbols(&t, concepts)? });
             }
         }
     }
@@ -221,7 +212,7 @@ pub(crate) fn epoch_examples(
             }
         }
         if used.len() >= 2 {
-            out.push(Example { feats: f, labels: labels_of(&t, concepts)? });
+            out.push(Example { feats: f, labels: label_symbols(&t, concepts)? });
         }
     }
     Ok(out)
@@ -418,7 +409,7 @@ pub fn train_recipe(
         val_i.iter().map(|&v| Item { video: v, transcript: videos[v].1.cycle_types.clone(), cycles: all_cycles(v) }).collect();
     let mut val: Vec<Example> = val_items
         .iter()
-        .map(|it| Ok(Example { feats: cache[it.video].variants[0].feats.clone(), labels: labels_of(&it.transcript, concepts)? }))
+        .map(|it| Ok(Example { feats: cache[it.video].variants[0].feats.clone(), labels: label_symbols(&it.transcript, concepts)? }))
         .collect::<Result<_, DescribeError>>()?;
     if p.singles_per_concept.is_none() && val_items.len() >= 2 {
         let mut vr = ChaCha8Rng::seed_from_u64(p.seed ^ 0x7a1);
@@ -429,7 +420,7 @@ pub fn train_recipe(
     }
     // Early-stopping extra videos, whole (after the mixes, which are drawn from the real ones).
     for v in n_fit..videos.len() {
-        val.push(Example { feats: cache[v].variants[0].feats.clone(), labels: labels_of(&videos[v].1.cycle_types, concepts)? });
+        val.push(Example { feats: cache[v].variants[0].feats.clone(), labels: label_symbols(&videos[v].1.cycle_types, concepts)? });
     }
     // Feature normalisation from the identity variant of the fitting videos.
     let norm = crate::features::FeatureNorm::fit(real_tr.iter().map(|&v| cache[v].variants[0].feats.as_slice()));
@@ -523,10 +514,10 @@ fn pseudo_label(
         let mut f = var.feats.clone();
         model.config.norm.apply(&mut f);
         let (z, t, vv) = model.logits(&f)?;
-        let labels = labels_of(&videos[v].1.cycle_types, concepts)?;
+        let labels = label_symbols(&videos[v].1.cycle_types, concepts)?;
         let mut cy: Vec<Cycle> = Vec::new();
-        if let Ok((toks, _)) = force_align(&z, t, vv, &labels) {
-            let reps: Vec<_> = tokens_to_program(model, &units, &toks).into_iter().flat_map(|b| {
+        if let Ok(blocks) = aligned_blocks(model, &units, (&z, t, vv), &labels) {
+            let reps: Vec<_> = blocks.into_iter().flat_map(|b| {
                 let c = b.concept.clone();
                 b.repetitions.into_iter().map(move |r| (r, c.clone()))
             }).collect();

@@ -33,17 +33,7 @@ impl Example {
 
 /// Builds an example from units and concept names (unknown names are an error).
 pub fn example(units: &[Unit], tokens: &[String], concepts: &[String]) -> Result<Example, DescribeError> {
-    let labels = tokens
-        .iter()
-        .map(|t| {
-            concepts
-                .iter()
-                .position(|c| c == t)
-                .map(|i| i + 1)
-                .ok_or_else(|| DescribeError::Input(format!("unknown concept '{t}'")))
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    Ok(Example { feats: unit_features(units)?, labels })
+    Ok(Example { feats: unit_features(units)?, labels: crate::ctc::label_symbols(tokens, concepts)? })
 }
 
 #[derive(Clone, Debug)]
