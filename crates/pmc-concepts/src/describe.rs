@@ -38,7 +38,7 @@ pub fn description_from_labels(labels: &Labels, name: &str, num_frames: usize) -
             _ => program.push(Block { concept: c.clone(), count: 1, start_frame: s, end_frame: e, repetitions: vec![r] }),
         }
     }
-    Description { name: name.into(), num_frames, program }
+    Description { name: name.into(), num_frames, program, reason: None }
 }
 
 /// Spans `(start, end, concept)` of every repetition of a description.

@@ -123,6 +123,7 @@ fn desc(blocks: &[(&str, usize)]) -> Description {
                 repetitions: vec![Repetition { start_frame: 0, end_frame: 1, score: 1.0 }; *n],
             })
             .collect(),
+        reason: None,
     }
 }
 

@@ -16,6 +16,14 @@ use pmc_motion::Sequence;
 /// Prefix-beam width of [`Describer::new`].
 pub const DEFAULT_BEAM: usize = 8;
 
+/// Window of [`Describer::new`], in frames: longer sequences are described in overlapping
+/// windows of this length (100 s at 30 fps; every RepCount video is shorter). Measured against
+/// describing whole in docs/results.md ("Long sequences"). See [`Describer::window`].
+pub const DEFAULT_WINDOW: usize = 3000;
+
+/// The shortest window [`Describer::window`] accepts, in frames.
+pub const MIN_WINDOW: usize = 300;
+
 /// Describes sequences with one model: its settings are the prefix-beam width and the count
 /// refinement (on by default, with its phase step). With a committee model every member
 /// describes the sequence and the medoid description is kept ([`medoid`]).
@@ -24,12 +32,24 @@ pub struct Describer<'m> {
     model: &'m Model,
     refine: Option<RefineParams>,
     beam: usize,
+    window: usize,
 }
 
 impl<'m> Describer<'m> {
     /// The default settings: beam width [`DEFAULT_BEAM`], the default refinement.
     pub fn new(model: &'m Model) -> Describer<'m> {
-        Describer { model, refine: Some(RefineParams::default()), beam: DEFAULT_BEAM }
+        Describer { model, refine: Some(RefineParams::default()), beam: DEFAULT_BEAM, window: DEFAULT_WINDOW }
+    }
+
+    /// Length in frames (at least [`MIN_WINDOW`]) above which a sequence is described in
+    /// overlapping windows of this length, so that memory stays bounded and time linear in the
+    /// sequence's length: the alignment and the count refinement cost the square of what they
+    /// look at. Windows overlap by a quarter; each repetition is taken from the window whose
+    /// centre part holds its middle, and blocks of one concept that meet at a window's border
+    /// are joined.
+    pub fn window(mut self, frames: usize) -> Self {
+        self.window = frames.max(MIN_WINDOW);
+        self
     }
 
     /// Prefix-beam width of the CTC decoding (1 = best path).
@@ -60,15 +80,124 @@ impl<'m> Describer<'m> {
     /// The description of a sequence from any source (raw keypoints, any layout): named after
     /// the sequence, spans in its frames.
     pub fn describe(&self, seq: &Sequence) -> Result<Description, DescribeError> {
-        let mut d = self.describe_prepared(&crate::features::prepare(seq)?)?;
+        self.describe_with_progress(seq, &mut |_, _| {})
+    }
+
+    /// [`Describer::describe`], calling `progress(frames done, total frames)` after each window
+    /// (once for a sequence that fits in one).
+    pub fn describe_with_progress(&self, seq: &Sequence, progress: &mut dyn FnMut(usize, usize)) -> Result<Description, DescribeError> {
+        let t_n = seq.num_frames();
+        let mut d = if t_n > self.window {
+            let window = |a: usize, b: usize| -> Result<Description, DescribeError> {
+                let w = seq.slice(a, b);
+                if (0..w.num_frames()).all(|t| !w.frame_detected(t)) {
+                    return Ok(nothing(&w, "no joint is detected".into()));
+                }
+                self.describe_whole(&crate::features::prepare(&w)?)
+                    .map_err(|e| DescribeError::Input(format!("frames {a}-{}: {e}", b - 1)))
+            };
+            self.windowed(t_n, window, progress)?
+        } else {
+            let d = self.describe_whole(&crate::features::prepare(seq)?)?;
+            progress(t_n, t_n);
+            d
+        };
         d.name = seq.source.name.clone();
         Ok(d)
     }
 
     /// The description of a sequence already prepared by [`crate::features::prepare`].
     pub fn describe_prepared(&self, prep: &Sequence) -> Result<Description, DescribeError> {
+        let t_n = prep.num_frames();
+        if t_n <= self.window {
+            return self.describe_whole(prep);
+        }
+        let mut d = self.windowed(t_n, |a, b| self.describe_whole(&prep.slice(a, b)), &mut |_, _| {})?;
+        d.name = prep.source.name.clone();
+        Ok(d)
+    }
+
+    /// One window (or a whole short sequence): nothing for a still or non-body input, else the
+    /// model's description.
+    fn describe_whole(&self, prep: &Sequence) -> Result<Description, DescribeError> {
+        if let Some(why) = crate::features::not_a_moving_body(prep) {
+            return Ok(nothing(prep, why));
+        }
         let units = self.model.units(prep)?;
         self.describe_units(prep, &units)
+    }
+
+    /// The description of `t_n` frames from the descriptions of overlapping windows
+    /// (`describe(a, b)` describes frames [a, b) with spans relative to a).
+    fn windowed(
+        &self,
+        t_n: usize,
+        mut describe: impl FnMut(usize, usize) -> Result<Description, DescribeError>,
+        progress: &mut dyn FnMut(usize, usize),
+    ) -> Result<Description, DescribeError> {
+        let spans = windows(t_n, self.window);
+        // The centre part of window k: from the middle of its overlap with window k - 1 to the
+        // middle of its overlap with window k + 1.
+        let cut = |k: usize| -> usize {
+            if k == 0 {
+                0
+            } else if k == spans.len() {
+                t_n
+            } else {
+                (spans[k].0 + spans[k - 1].1) / 2
+            }
+        };
+        let mut blocks: Vec<(usize, Block)> = Vec::new();
+        let mut reasons = Vec::new();
+        for (k, &(a, b)) in spans.iter().enumerate() {
+            let d = describe(a, b)?;
+            let (lo, hi) = (cut(k), cut(k + 1));
+            for block in d.program {
+                let reps: Vec<Repetition> = block
+                    .repetitions
+                    .iter()
+                    .map(|r| Repetition { start_frame: r.start_frame + a, end_frame: r.end_frame + a, score: r.score })
+                    .filter(|r| (lo..hi).contains(&((r.start_frame + r.end_frame) / 2)))
+                    .collect();
+                if let Some(b) = Block::from_repetitions(block.concept, reps) {
+                    blocks.push((k, b));
+                }
+            }
+            reasons.extend(d.reason);
+            progress(b, t_n);
+        }
+        // Join blocks of one concept from neighbouring windows; where a window's first
+        // repetition overlaps the previous window's last, split the overlap at its middle.
+        let mut program: Vec<Block> = Vec::new();
+        let mut last_window = usize::MAX;
+        for (k, mut b) in blocks {
+            if let Some(prev) = program.last_mut() {
+                let (p_end, first) = (prev.repetitions.last().map_or(0, |r| r.end_frame), &mut b.repetitions[0]);
+                if first.start_frame < p_end {
+                    let p_start = prev.repetitions.last().map_or(0, |r| r.start_frame);
+                    let mid = ((first.start_frame + p_end) / 2).clamp(p_start + 1, first.end_frame.saturating_sub(1).max(p_start + 1));
+                    if let Some(r) = prev.repetitions.last_mut() {
+                        r.end_frame = mid;
+                    }
+                    first.start_frame = mid;
+                    first.end_frame = first.end_frame.max(mid + 1);
+                    prev.end_frame = mid;
+                    b.start_frame = mid;
+                }
+                if prev.concept == b.concept && k != last_window {
+                    prev.repetitions.append(&mut b.repetitions);
+                    prev.count = prev.repetitions.len();
+                    prev.end_frame = b.end_frame;
+                    last_window = k;
+                    continue;
+                }
+            }
+            last_window = k;
+            program.push(b);
+        }
+        // Nothing found anywhere and every window said why: say the first reason.
+        let reason = if program.is_empty() && reasons.len() == spans.len() { reasons.into_iter().next() } else { None };
+        Ok(Description { name: String::new(), num_frames: t_n, program, reason })
     }
 
     /// The description of a prepared sequence given its units (as [`Model::units`] gives them).
@@ -101,13 +230,23 @@ impl<'m> Describer<'m> {
     /// Forced alignment of a known transcript (one token per repetition, concept names of the
     /// model) to a sequence from any source: each repetition's frame span and score, by the
     /// model's first member.
+    /// The alignment costs the square of the sequence's length, so a sequence longer than the
+    /// window ([`Describer::window`]) is refused.
     pub fn align(&self, seq: &Sequence, tokens: &[String]) -> Result<Description, DescribeError> {
+        if seq.num_frames() > self.window {
+            return Err(DescribeError::Input(format!(
+                "{}: {} frames is too long to align a transcript to (at most {}, the describer's window)",
+                seq.source.name,
+                seq.num_frames(),
+                self.window
+            )));
+        }
         let prep = crate::features::prepare(seq)?;
         let units = self.model.units(&prep)?;
         let labels = label_symbols(tokens, &self.model.config.concepts)?;
         let (z, t, v) = self.model.logits(&self.model.features(&units)?)?;
         let program = aligned_blocks(self.model, &units, (&z, t, v), &labels)?;
-        Ok(Description { name: seq.source.name.clone(), num_frames: seq.num_frames(), program })
+        Ok(Description { name: seq.source.name.clone(), num_frames: seq.num_frames(), program, reason: None })
     }
 }
 
@@ -120,7 +259,26 @@ fn decode(model: &Model, units: &[Unit], name: &str, num_frames: usize, beam: us
     let (z, t, v) = model.logits(&f)?;
     let labels = if beam <= 1 { greedy_decode(&z, t, v)? } else { beam_decode(&z, t, v, beam)?.0 };
     let program = if labels.is_empty() { Vec::new() } else { aligned_blocks(model, units, (&z, t, v), &labels)? };
-    Ok(Description { name: name.to_string(), num_frames, program })
+    Ok(Description { name: name.to_string(), num_frames, program, reason: None })
+}
+
+/// The empty description of a sequence, with the reason.
+fn nothing(seq: &Sequence, why: String) -> Description {
+    Description { name: seq.source.name.clone(), num_frames: seq.num_frames(), program: Vec::new(), reason: Some(why) }
+}
+
+/// Windows [a, b) of `window` frames covering `t_n > window` frames, overlapping by at least a
+/// quarter of a window, spread evenly so that all have the full length.
+fn windows(t_n: usize, window: usize) -> Vec<(usize, usize)> {
+    let overlap = window / 4;
+    let stride = window - overlap;
+    let n = (t_n - overlap).div_ceil(stride).max(2);
+    (0..n)
+        .map(|k| {
+            let a = ((k * (t_n - window)) as f64 / (n - 1) as f64).round() as usize;
+            (a, a + window)
+        })
+        .collect()
 }
 
 /// The blocks of the forced alignment of label symbols to `units`, given the network's logits
@@ -203,7 +361,7 @@ fn tokens_to_program(
 
 #[cfg(test)]
 mod tests {
-    use super::medoid;
+    use super::{medoid, windows};
 
     #[test]
     fn medoid_is_the_median_count_and_the_majority_concept() {
@@ -220,5 +378,21 @@ mod tests {
         let ab = [rep("a", 3), rep("b", 2)].concat();
         let ba = [rep("b", 2), rep("a", 3)].concat();
         assert_eq!(medoid(&[ba.clone(), ab.clone(), ab.clone()]), 1);
+    }
+
+    #[test]
+    fn windows_cover_the_sequence_with_full_length_and_a_quarter_of_overlap() {
+        for (t_n, w) in [(301, 300), (1000, 300), (3001, 3000), (10_000, 3000), (1_000_000, 3000), (7777, 1234)] {
+            let ws = windows(t_n, w);
+            assert_eq!(ws[0].0, 0);
+            assert_eq!(ws.last().unwrap().1, t_n, "{t_n} {w}");
+            for &(a, b) in &ws {
+                assert_eq!(b - a, w);
+            }
+            for p in ws.windows(2) {
+                assert!(p[1].0 > p[0].0, "windows advance");
+                assert!(p[0].1 - p[1].0 >= w / 4, "overlap of {t_n} {w}: {:?}", p);
+            }
+        }
     }
 }

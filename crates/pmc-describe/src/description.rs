@@ -40,6 +40,10 @@ pub struct Description {
     pub name: String,
     pub num_frames: usize,
     pub program: Vec<Block>,
+    /// Why the program is empty without the model having looked: the input does not move or is
+    /// not a body ([`crate::features::not_a_moving_body`]). `None` otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
 }
 
 impl Description {

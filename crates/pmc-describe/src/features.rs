@@ -40,6 +40,73 @@ pub fn prepare(seq: &Sequence) -> Result<Sequence, DescribeError> {
     Ok(s)
 }
 
+/// How much a prepared sequence moves and how much like a body: the gate that keeps a still or
+/// non-human input from being described as repetitions.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Liveliness {
+    /// Median over joints of the spread over time of the joint's position (root of the summed
+    /// per-axis variances), canonical units (the body's extent is about 400).
+    pub movement: f64,
+    /// Median over joints of the root-mean-square frame-to-frame step over the spread: a body's
+    /// joints move smoothly (small), independent random points jump (about 1.4).
+    pub jerkiness: f64,
+}
+
+/// Below this movement a sequence is still. On RepCount the least moving sequence has 17 and
+/// a still pose with +-2 px of detection jitter about 3 (`examples/liveliness.rs`).
+pub const MIN_MOVEMENT: f64 = 5.0;
+/// Above this jerkiness a sequence is not a body. See `examples/liveliness.rs` for RepCount's
+/// distribution and uniform noise.
+pub const MAX_JERKINESS: f64 = 1.3;
+
+/// [`Liveliness`] of a prepared sequence ([`prepare`]: gap-free, canonical).
+pub fn liveliness(prep: &Sequence) -> Liveliness {
+    let (t_n, j_n) = (prep.num_frames(), prep.num_joints());
+    if t_n < 2 || j_n == 0 {
+        return Liveliness { movement: 0.0, jerkiness: 0.0 };
+    }
+    let median = |mut v: Vec<f64>| -> f64 {
+        v.sort_by(|a, b| a.total_cmp(b));
+        v[v.len() / 2]
+    };
+    let n = t_n as f64;
+    let (mut spread, mut jerk) = (Vec::with_capacity(j_n), Vec::with_capacity(j_n));
+    for j in 0..j_n {
+        let (mut m, mut q, mut step) = ([0.0f64; 2], [0.0f64; 2], 0.0f64);
+        for t in 0..t_n {
+            let p = prep.get(t, j);
+            for a in 0..2 {
+                m[a] += p[a];
+                q[a] += p[a] * p[a];
+            }
+            if t > 0 {
+                let o = prep.get(t - 1, j);
+                step += (p[0] - o[0]).powi(2) + (p[1] - o[1]).powi(2);
+            }
+        }
+        let s = (0..2).map(|a| (q[a] / n - (m[a] / n).powi(2)).max(0.0)).sum::<f64>().sqrt();
+        spread.push(s);
+        jerk.push(if s > 1e-9 { (step / (n - 1.0)).sqrt() / s } else { 0.0 });
+    }
+    Liveliness { movement: median(spread), jerkiness: median(jerk) }
+}
+
+/// Why a prepared sequence is not described at all (`None`: it is a moving body): still
+/// (movement below [`MIN_MOVEMENT`]) or not body-like (jerkiness above [`MAX_JERKINESS`]).
+pub fn not_a_moving_body(prep: &Sequence) -> Option<String> {
+    let l = liveliness(prep);
+    if !(l.movement >= MIN_MOVEMENT) {
+        return Some(format!("no movement (joints move {:.1} canonical units, less than {MIN_MOVEMENT})", l.movement));
+    }
+    if !(l.jerkiness <= MAX_JERKINESS) {
+        return Some(format!(
+            "not a body (joints jump {:.2} of their spread between frames, more than {MAX_JERKINESS})",
+            l.jerkiness
+        ));
+    }
+    None
+}
+
 /// Raw frames as units (the baseline): each frame is a constant curve of duration 1.
 pub(crate) fn frames_as_units(seq: &Sequence) -> Vec<Unit> {
     (0..seq.num_frames())

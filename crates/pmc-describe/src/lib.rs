@@ -50,7 +50,7 @@ mod signal;
 mod tensor;
 pub mod train;
 
-pub use describer::{Describer, DEFAULT_BEAM};
+pub use describer::{Describer, DEFAULT_BEAM, DEFAULT_WINDOW, MIN_WINDOW};
 pub use description::{Block, Description, Repetition};
 pub use model::Model;
 pub use refine::RefineParams;

@@ -409,7 +409,7 @@ mod tests {
         let s = sine_seq(600, 60.0, 30.0);
         let m = tiny_model();
         let p = RefineParams::default();
-        let d = Description { name: "t".into(), num_frames: 600, program: vec![block("a", &[(0, 300), (300, 600)])] };
+        let d = Description { name: "t".into(), num_frames: 600, program: vec![block("a", &[(0, 300), (300, 600)])], reason: None };
         let r = refine(&m, &[], &s, d, &p, &SharedWork::default()).unwrap();
         assert_eq!(r.program.len(), 1);
         let b = &r.program[0];
@@ -420,12 +420,12 @@ mod tests {
         assert!(b.repetitions.iter().all(|x| x.score == 0.5));
         // A block whose count is within a factor 2 of the peaks is left exactly as it was.
         let spans: Vec<(usize, usize)> = (0..6).map(|i| (i * 100, i * 100 + 100)).collect();
-        let d = Description { name: "t".into(), num_frames: 600, program: vec![block("a", &spans)] };
+        let d = Description { name: "t".into(), num_frames: 600, program: vec![block("a", &spans)], reason: None };
         let r = refine(&m, &[], &s, d.clone(), &p, &SharedWork::default()).unwrap();
         assert_eq!(r, d);
         // Still motion: nothing to refine, nothing created.
         let still = sine_seq(600, 60.0, 0.0);
-        let empty = Description { name: "t".into(), num_frames: 600, program: vec![] };
+        let empty = Description { name: "t".into(), num_frames: 600, program: vec![], reason: None };
         assert_eq!(refine(&m, &[], &still, empty.clone(), &p, &SharedWork::default()).unwrap(), empty);
     }
 
@@ -480,7 +480,7 @@ mod tests {
         // One block that found 1 repetition: the mean of its count and the phase count of the
         // whole sequence.
         let t_n = s.num_frames();
-        let d = Description { name: "t".into(), num_frames: t_n, program: vec![block("a", &[(0, t_n / 3)])] };
+        let d = Description { name: "t".into(), num_frames: t_n, program: vec![block("a", &[(0, t_n / 3)])], reason: None };
         let want = ((1.0 + total) / 2.0).round() as usize;
         assert!(want >= 2, "phase total {total:.2}");
         let out = run(&d, &p);

@@ -204,12 +204,17 @@ impl Sequence {
         let b = b.min(self.num_frames);
         let a = a.min(b);
         let j = self.num_joints();
-        let mut out = self.clone();
-        out.xy = self.xy[a * j..b * j].to_vec();
-        out.conf = self.conf[a * j..b * j].to_vec();
-        out.num_frames = b - a;
-        out.source.first_frame += a;
-        out
+        let mut source = self.source.clone();
+        source.first_frame += a;
+        Sequence {
+            layout: self.layout,
+            num_frames: b - a,
+            xy: self.xy[a * j..b * j].to_vec(),
+            conf: self.conf[a * j..b * j].to_vec(),
+            fps: self.fps,
+            space: self.space,
+            source,
+        }
     }
 
     /// Appends another sequence of the same layout and space.
