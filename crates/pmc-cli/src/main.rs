@@ -21,6 +21,9 @@ use std::process::ExitCode;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Draw no progress bars (they are drawn on stderr only when it is a terminal).
+    #[arg(long, global = true)]
+    quiet: bool,
 }
 
 #[derive(Subcommand)]
@@ -69,6 +72,7 @@ fn main() -> ExitCode {
     #[cfg(unix)]
     default_sigpipe();
     let cli = Cli::parse();
+    commands::progress::set_quiet(cli.quiet);
     let result = match cli.command {
         Command::Info(a) => commands::info::run(a),
         Command::Pose(a) => commands::pose::run(a),

@@ -182,6 +182,9 @@ pub enum OutputKind {
 }
 
 impl OutputKind {
+    /// The extensions of the sequence files pmc writes.
+    pub const EXTENSIONS: &'static [&'static str] = &["json", "csv", "npy"];
+
     /// The kind for a path's extension.
     pub fn from_path(path: &Path) -> Option<OutputKind> {
         Self::from_extension(path.extension()?.to_str()?)
@@ -211,6 +214,24 @@ pub fn write_output(seq: &Sequence, path: &Path) -> Result<()> {
         Some(OutputKind::Csv) => crate::write_csv(seq, path),
         Some(OutputKind::Npy) => crate::write_npy(seq, path),
         None => Err(Error::new(path, "unknown output extension (use .json, .csv or .npy)")),
+    }
+}
+
+/// Writes a sequence as `kind`, whatever the extension of `path` (a temporary of an
+/// [`OutputPlan`](crate::OutputPlan)).
+pub fn write_output_as(seq: &Sequence, kind: OutputKind, path: &Path) -> Result<()> {
+    match kind {
+        OutputKind::Json => crate::write_sequence_json(seq, path),
+        OutputKind::Csv => crate::write_csv(seq, path),
+        OutputKind::Npy => crate::write_npy(seq, path),
+    }
+}
+
+/// Writes an item as `kind`: JSON keeps its labels, CSV and NPY hold the sequence only.
+pub fn write_item_as(item: &Item, kind: OutputKind, path: &Path) -> Result<()> {
+    match kind {
+        OutputKind::Json => crate::seqjson::write_item_json(item, path),
+        _ => write_output_as(&item.sequence, kind, path),
     }
 }
 

@@ -15,6 +15,7 @@ pub mod mediapipe;
 pub mod npy;
 pub mod npyseq;
 pub mod openpose;
+pub mod output;
 pub mod repcount;
 pub mod seqjson;
 mod util;
@@ -27,19 +28,31 @@ pub use deepmimic::{
     read_deepmimic_motion_3d, Camera, Motion3d, Projection,
 };
 pub use error::{Error, Result};
-pub use input::{detect_format, read_input, read_input_with, write_dataset_files, write_output, Format, OutputKind, ReadOptions};
+pub use input::{
+    detect_format, read_input, read_input_with, write_dataset_files, write_item_as, write_output, write_output_as, Format, OutputKind,
+    ReadOptions,
+};
 pub use mediapipe::read_mediapipe_json;
 pub use npyseq::{read_npy_sequence, read_npy_sequence_with, write_npy};
 pub use openpose::read_openpose;
+pub use output::{is_file_output, is_own_temp, DirKind, OutputPlan, Outputs, MODEL_DIR, REPCOUNT_DIR, SEQUENCE_FILES_DIR};
 pub use repcount::{is_repcount_dir, read_repcount, write_repcount};
 pub use seqjson::{read_sequence_json, sequence_json_string, write_item_json, write_sequence_json};
 
 use std::path::Path;
 
 /// Writes `bytes` to `path` through a temporary file in the same directory and a rename, so a
-/// failure never leaves a half-written output.
+/// failure never leaves a half-written output. A `path` that is already a temporary of this
+/// process ([`is_own_temp`], handed out by an [`OutputPlan`]) is written in place.
 pub fn atomic_write(path: &Path, bytes: &[u8]) -> Result<()> {
     use std::io::Write;
+    if is_own_temp(path) {
+        let res = std::fs::File::create(path).and_then(|mut f| {
+            f.write_all(bytes)?;
+            f.sync_all()
+        });
+        return res.map_err(|e| Error::new(path, format!("cannot write: {e}")));
+    }
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = path.file_name().ok_or_else(|| Error::new(path, "not a file path"))?;
     let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));

@@ -53,12 +53,18 @@ pub fn read_repcount(dir: &Path) -> Result<Dataset> {
         None => return Err(Error::new(&idx_path, "empty index")),
     }
     let mut items = Vec::new();
+    // Sequence name -> its 1-based line: later steps key sequences by name (one output file each).
+    let mut seen: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
     for (ln, line) in lines {
         let bad = |m: String| Error::new(&idx_path, format!("line {}: {m}", ln + 1));
         let f = split_csv_line(line).map_err(|m| bad(m.to_string()))?;
         let f: Vec<&str> = f.iter().map(String::as_str).collect();
         if f.len() != 9 {
             return Err(bad(format!("expected 9 fields, found {}", f.len())));
+        }
+        let name = f[1].trim();
+        if let Some(first) = seen.insert(name.to_string(), ln + 1) {
+            return Err(bad(format!("sequence name '{name}' repeats line {first} (names must be unique)")));
         }
         let num = |s: &str, what: &str| s.trim().parse::<usize>().map_err(|_| bad(format!("bad {what} '{s}'")));
         let offset = num(f[2], "offset")?;
@@ -98,7 +104,7 @@ pub fn read_repcount(dir: &Path) -> Result<Dataset> {
         let seq = Sequence::new(layout, xy, conf, CoordSpace::UnitPerFrame)
             .map_err(|e| bad(e.to_string()))?
             .with_source(SourceMeta {
-                name: f[1].trim().to_string(),
+                name: name.to_string(),
                 path: Some(dir.display().to_string()),
                 format: "repcount".into(),
                 image_size: None,

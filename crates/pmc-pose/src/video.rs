@@ -77,8 +77,7 @@ pub fn probe(path: &Path) -> Result<VideoInfo> {
         .output()
         .map_err(|e| spawn_error(path, "ffprobe", e))?;
     if !out.status.success() {
-        let msg = String::from_utf8_lossy(&out.stderr);
-        let line = msg.lines().find(|l| !l.trim().is_empty()).unwrap_or("unknown error").trim().to_string();
+        let line = last_lines(&out.stderr).unwrap_or_else(|| format!("ffprobe exited with {}", out.status));
         return Err(Error::new(path, format!("not a readable video: {line}")));
     }
     let v: serde_json::Value =
@@ -93,6 +92,14 @@ pub fn probe(path: &Path) -> Result<VideoInfo> {
     let fps = rate("avg_frame_rate").or_else(|| rate("r_frame_rate"));
     let num_frames = s.get("nb_frames").and_then(|x| x.as_str()).and_then(|x| x.parse().ok());
     Ok(VideoInfo { width, height, fps, num_frames })
+}
+
+/// The last (at most two) non-empty lines of a tool's stderr, joined by `; ` (the error ffmpeg
+/// ends on comes last), or `None` when it said nothing.
+fn last_lines(stderr: &[u8]) -> Option<String> {
+    let text = String::from_utf8_lossy(stderr);
+    let lines: Vec<&str> = text.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+    (!lines.is_empty()).then(|| lines[lines.len().saturating_sub(2)..].join("; "))
 }
 
 /// A running `ffmpeg` decoder that yields RGB frames (optionally cropped to a region).
@@ -165,7 +172,7 @@ impl FrameReader {
             if let Some(mut s) = self.child.stderr.take() {
                 let _ = s.read_to_string(&mut err);
             }
-            let line = err.lines().find(|l| !l.trim().is_empty()).map(|l| l.trim().to_string());
+            let line = last_lines(err.as_bytes());
             if !status.success() || (self.index == 0 && got == 0) {
                 let why = line.unwrap_or_else(|| format!("ffmpeg exited with {status}"));
                 return Err(Error::new(&self.path, format!("cannot decode video at frame {}: {why}", self.index)));

@@ -636,7 +636,7 @@ fn atomic_write(path: &Path, write: impl FnOnce(&mut std::fs::File) -> std::io::
         let mut f = std::fs::File::create(&tmp)?;
         write(&mut f)?;
         f.sync_all()?;
-        std::fs::rename(&tmp, path)
+        rename_into_place(&tmp, path)
     })();
     if let Err(e) = res {
         let _ = std::fs::remove_file(&tmp);
@@ -645,10 +645,30 @@ fn atomic_write(path: &Path, write: impl FnOnce(&mut std::fs::File) -> std::io::
     Ok(())
 }
 
+/// The temporary to write `path` through: `.NAME.PID.tmp` beside it, or `path` itself when it
+/// already is a temporary of this process (one a caller's output plan handed out; the same rule as
+/// `pmc_io::is_own_temp`), which is then written in place.
 fn temp_path(path: &Path) -> Result<PathBuf> {
+    if is_own_temp(path) {
+        return Ok(path.to_path_buf());
+    }
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = path.file_name().ok_or_else(|| io_err(path, "not a file path"))?;
     Ok(dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id())))
+}
+
+fn is_own_temp(path: &Path) -> bool {
+    let Some(name) = path.file_name().and_then(|n| n.to_str()) else { return false };
+    let suffix = format!(".{}.tmp", std::process::id());
+    name.starts_with('.') && name.len() > suffix.len() + 1 && name.ends_with(&suffix)
+}
+
+fn rename_into_place(tmp: &Path, path: &Path) -> std::io::Result<()> {
+    if tmp == path {
+        Ok(())
+    } else {
+        std::fs::rename(tmp, path)
+    }
 }
 
 /// Writes frame `t` as a PNG.
@@ -725,6 +745,11 @@ pub struct AnimationInfo {
 /// Writes an animated GIF (looping; frame delays follow fps and stride, rounded to 1/100 s
 /// without drift).
 pub fn write_gif(scene: &Scene, opts: &RenderOptions, path: &Path) -> Result<AnimationInfo> {
+    write_gif_with_progress(scene, opts, path, &mut |_, _| {})
+}
+
+/// [`write_gif`], calling `progress(frames written, frames to write)` after each frame.
+pub fn write_gif_with_progress(scene: &Scene, opts: &RenderOptions, path: &Path, progress: &mut dyn FnMut(usize, usize)) -> Result<AnimationInfo> {
     let p = prepare(scene, opts)?;
     let frames = p.frames();
     let (w, h) = (opts.width, opts.height);
@@ -747,11 +772,12 @@ pub fn write_gif(scene: &Scene, opts: &RenderOptions, path: &Path) -> Result<Ani
             let c1 = (100.0 * (i + 1) as f64 * opts.stride as f64 / fps).round() as i64;
             let delay = (c1 - c0).clamp(1, 65535) as u16;
             enc.frame(pm.data(), delay).map_err(|e| io_err(path, e))?;
+            progress(i + 1, frames.len());
         }
         let f = enc.finish().map_err(|e| io_err(path, e))?;
         let f = f.into_inner().map_err(|e| io_err(path, e.error()))?;
         f.sync_all().map_err(|e| io_err(path, e))?;
-        std::fs::rename(&tmp, path).map_err(|e| io_err(path, format!("cannot write: {e}")))
+        rename_into_place(&tmp, path).map_err(|e| io_err(path, format!("cannot write: {e}")))
     })();
     if res.is_err() {
         let _ = std::fs::remove_file(&tmp);
@@ -763,6 +789,17 @@ pub fn write_gif(scene: &Scene, opts: &RenderOptions, path: &Path) -> Result<Ani
 /// Writes an H.264 MP4 by piping raw RGBA frames into `ffmpeg` (the program at `ffmpeg`, e.g.
 /// `Path::new("ffmpeg")` to search PATH). Odd canvas sides are rounded up to even.
 pub fn write_mp4(scene: &Scene, opts: &RenderOptions, path: &Path, ffmpeg: &Path) -> Result<AnimationInfo> {
+    write_mp4_with_progress(scene, opts, path, ffmpeg, &mut |_, _| {})
+}
+
+/// [`write_mp4`], calling `progress(frames written, frames to write)` after each frame.
+pub fn write_mp4_with_progress(
+    scene: &Scene,
+    opts: &RenderOptions,
+    path: &Path,
+    ffmpeg: &Path,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<AnimationInfo> {
     let mut o = opts.clone();
     o.width += o.width % 2;
     o.height += o.height % 2;
@@ -791,13 +828,14 @@ pub fn write_mp4(scene: &Scene, opts: &RenderOptions, path: &Path, ffmpeg: &Path
     let mut draw_err = None;
     let mut pipe_err = None;
     if let Some(mut stdin) = child.stdin.take() {
-        for &t in &frames {
+        for (i, &t) in frames.iter().enumerate() {
             match p.draw(t, o.width, o.height, th, o.frame_numbers) {
                 Ok(pm) => {
                     if let Err(e) = stdin.write_all(pm.data()) {
                         pipe_err = Some(e);
                         break;
                     }
+                    progress(i + 1, frames.len());
                 }
                 Err(e) => {
                     draw_err = Some(e);
@@ -818,7 +856,7 @@ pub fn write_mp4(scene: &Scene, opts: &RenderOptions, path: &Path, ffmpeg: &Path
         cleanup();
         return Err(RenderError::Ffmpeg(ffmpeg_failure(path, &out.stderr, &out.status, pipe_err.as_ref())));
     }
-    std::fs::rename(&tmp, path).map_err(|e| {
+    rename_into_place(&tmp, path).map_err(|e| {
         cleanup();
         io_err(path, format!("cannot write: {e}"))
     })?;

@@ -489,6 +489,11 @@ fn draw_program(cfg: &SimConfig, pool: &[Exercise], rng: &mut ChaCha8Rng) -> Vec
 /// Simulates `n` labelled sequences named `sim_0000`, `sim_0001`, ...: a `multi_fraction` share of
 /// multi-block sequences (distinct consecutive exercises), the rest single-exercise.
 pub fn simulate_dataset(n: usize, cfg: &SimConfig, seed: u64) -> Result<Dataset, SimError> {
+    simulate_dataset_with_progress(n, cfg, seed, &mut |_| {})
+}
+
+/// [`simulate_dataset`], calling `progress(k)` after the k-th sequence (1-based) is made.
+pub fn simulate_dataset_with_progress(n: usize, cfg: &SimConfig, seed: u64, progress: &mut dyn FnMut(usize)) -> Result<Dataset, SimError> {
     cfg.validate()?;
     if n == 0 {
         return Err(SimError::Config("number of sequences must be at least 1".into()));
@@ -502,6 +507,7 @@ pub fn simulate_dataset(n: usize, cfg: &SimConfig, seed: u64) -> Result<Dataset,
         let (mut seq, labels) = simulate_sequence(&program, cfg, &mut rng)?;
         seq.source.name = format!("sim_{k:04}");
         items.push(Item { sequence: seq, labels: Some(labels) });
+        progress(k + 1);
     }
     Ok(Dataset { items })
 }

@@ -6,12 +6,13 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 #[derive(clap::Args)]
-#[command(after_help = "Examples:\n  pmc bench primitives\n  pmc bench primitives ../shared/data/repcount_dev --repeat 3\n  pmc bench primitives --no-period-prior")]
+#[command(after_help = "Examples:\n  pmc bench primitives\n  pmc bench primitives ../shared/data/repcount_dev --repeat 3\n  pmc bench describe\n  pmc bench long\n  pmc bench long --frames 200000")]
 pub struct Args {
     /// What to benchmark: `primitives` (extraction at default settings) or `describe` (one
     /// 1800-frame sequence end to end with the bundled model: load, primitives, network, decode,
-    /// align).
-    #[arg(value_parser = ["primitives", "describe"])]
+    /// align) or `long` (one sequence of 10k, 100k and 1M frames described: time and peak
+    /// memory, each in its own process).
+    #[arg(value_parser = ["primitives", "describe", "long"])]
     pub what: String,
     /// A RepCount-layout dataset (default ../shared/data/repcount_dev).
     pub dataset: Option<PathBuf>,
@@ -25,18 +26,22 @@ pub struct Args {
     /// instead of today's defaults.
     #[arg(long)]
     pub no_period_prior: bool,
+    /// `long`: measure this one length (frames) in this process instead of 10k, 100k and 1M.
+    #[arg(long)]
+    pub frames: Option<usize>,
 }
 
-/// Peak resident memory (VmHWM) in KiB, from /proc/self/status.
-fn peak_rss_kib() -> Option<u64> {
-    let s = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
-    line.split_whitespace().nth(1)?.parse().ok()
-}
+use super::bench_long::peak_rss_kib;
 
 pub fn run(a: Args) -> Result<()> {
     if a.what == "describe" {
         return super::describe::bench(a.dataset, a.model, a.repeat);
+    }
+    if a.what == "long" {
+        return match a.frames {
+            Some(n) => super::bench_long::run_one(n, &a.dataset, &a.model),
+            None => super::bench_long::run_all(&a.dataset, &a.model),
+        };
     }
     let dir = a.dataset.unwrap_or_else(|| PathBuf::from("../shared/data/repcount_dev"));
     let ds = pmc_io::read_repcount(&dir)?;

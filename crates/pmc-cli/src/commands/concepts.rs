@@ -118,6 +118,7 @@ pub fn run(a: Args) -> Result<()> {
 }
 
 fn learn(a: LearnArgs) -> Result<()> {
+    let outputs = pmc_io::OutputPlan::new().input(&a.dataset).inputs(a.model.as_deref()).file(&a.output, &["json"]).prepare()?;
     let ds = common::read(&a.dataset, a.format)?;
     let model = super::describe::load_model(&a.model)?;
     let source = if a.from == "aligned" { OccurrenceSource::Aligned } else { OccurrenceSource::Annotated };
@@ -144,7 +145,10 @@ fn learn(a: LearnArgs) -> Result<()> {
         a.groups,
         a.fps
     );
-    let (lib, log) = learn_with(&ds, Some(&model), &opts, &provenance)?;
+    let spin = super::progress::spinner(&format!("concepts learn: {} sequences", ds.len()));
+    let learnt = learn_with(&ds, Some(&model), &opts, &provenance);
+    spin.finish_and_clear();
+    let (lib, log) = learnt?;
     for s in &log.skipped {
         eprintln!("skipped {s}");
     }
@@ -153,10 +157,8 @@ fn learn(a: LearnArgs) -> Result<()> {
         log.sequences, log.mirrored, log.annotated, log.aligned
     );
     print!("{}", lib.report_table());
-    if let Some(dir) = a.output.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    pmc_io::atomic_write(&a.output, lib.to_json().as_bytes())?;
+    pmc_io::atomic_write(outputs.temp(&a.output), lib.to_json().as_bytes()).map_err(|e| anyhow::anyhow!(outputs.message(e)))?;
+    outputs.commit()?;
     println!("wrote {}", a.output.display());
     Ok(())
 }

@@ -44,6 +44,18 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<()> {
     let opts = ReadOptions { camera: a.camera.camera()?, layout: a.input_layout, space: None };
+    let file_output = pmc_io::is_file_output(&a.output, OutputKind::EXTENSIONS)?;
+    let to_repcount = a.to.eq_ignore_ascii_case("repcount");
+    let plan = pmc_io::OutputPlan::new().input(&a.input);
+    let out = if file_output {
+        plan.file(&a.output, OutputKind::EXTENSIONS)
+    } else if to_repcount {
+        plan.dir(&a.output, pmc_io::REPCOUNT_DIR)
+    } else {
+        plan.dir(&a.output, pmc_io::SEQUENCE_FILES_DIR)
+    }
+    .prepare()?;
+    let tmp = out.temp(&a.output).to_path_buf();
     let mut ds = common::read_with(&a.input, a.format, &opts)?;
     for (k, item) in ds.items.iter_mut().enumerate() {
         let name = item.sequence.source.name.clone();
@@ -57,7 +69,7 @@ pub fn run(a: Args) -> Result<()> {
         }
     }
     let frames = ds.total_frames();
-    if let Some(kind) = OutputKind::from_path(&a.output) {
+    if let Some(kind) = OutputKind::from_path(&a.output).filter(|_| file_output) {
         if ds.len() != 1 {
             bail!(
                 "{}: {} holds {} sequences; give a directory as -o (one file per sequence)",
@@ -66,11 +78,9 @@ pub fn run(a: Args) -> Result<()> {
                 ds.len()
             );
         }
-        let Item { sequence, labels } = &ds.items[0];
-        match kind {
-            OutputKind::Json => pmc_io::write_item_json(&Item { sequence: sequence.clone(), labels: labels.clone() }, &a.output)?,
-            _ => pmc_io::write_output(sequence, &a.output)?,
-        }
+        let sequence = &ds.items[0].sequence;
+        pmc_io::write_item_as(&ds.items[0], kind, &tmp).map_err(|e| anyhow!(out.message(e)))?;
+        out.commit()?;
         println!("wrote {} ({} frames, {})", a.output.display(), frames, sequence.layout().describe());
         return Ok(());
     }
@@ -90,13 +100,15 @@ pub fn run(a: Args) -> Result<()> {
                     .map(|i| Item { sequence: pmc_motion::preprocess::per_frame_normalise(&i.sequence), labels: i.labels.clone() })
                     .collect(),
             };
-            pmc_io::write_repcount(&norm, &a.output)?;
+            pmc_io::write_repcount(&norm, &tmp).map_err(|e| anyhow!(out.message(e)))?;
+            out.commit()?;
             println!("wrote RepCount dataset {} ({} sequences, {} frames)", a.output.display(), ds.len(), frames);
         }
         ext => {
             let kind = OutputKind::from_extension(ext)
                 .ok_or_else(|| anyhow!("--to '{ext}': expected json, csv, npy or repcount"))?;
-            let files = pmc_io::write_dataset_files(&ds, &a.output, kind)?;
+            let files = pmc_io::write_dataset_files(&ds, &tmp, kind).map_err(|e| anyhow!(out.message(e)))?;
+            out.commit()?;
             println!("wrote {} {} files to {} ({} frames)", files.len(), kind.extension(), a.output.display(), frames);
         }
     }

@@ -36,7 +36,14 @@ pub struct Args {
     /// Video input: BlazePose landmark model, lite, full or heavy.
     #[arg(long, default_value = "full", value_parser = super::pose::parse_model, help_heading = "Video input")]
     pub pose_model: pmc_pose::ModelKind,
+    /// Describe only shard K of N (1 <= K <= N) of a dataset's sequences: those whose name's
+    /// FNV-1a 64-bit hash mod N is K - 1 (README: Large corpora).
+    #[arg(long, value_name = "K/N", value_parser = common::Shard::parse)]
+    pub shard: Option<common::Shard>,
 }
+
+/// Frames above which a single sequence's description shows a bar of its frames.
+const LONG_SEQUENCE: usize = 3000;
 
 /// The bundled default model, compiled into the binary (so `pmc describe` works from any
 /// directory of a fresh clone, and from an installed binary).
@@ -98,24 +105,43 @@ pub fn run(a: Args) -> Result<()> {
         }
         common::read(&a.input, a.format)?
     };
+    // Named lines whenever the input holds several sequences, even if this shard keeps one.
+    let several = ds.len() > 1;
+    let ds = common::shard_dataset(ds, a.shard, &a.input);
     let describer = a.describe.describer(&model);
+    let bar = super::progress::sequences("describe", ds.len());
     for it in &ds.items {
+        bar.inc(1);
         let s = &it.sequence;
         let name = s.source.name.clone();
-        if ds.len() > 1 && (0..s.num_frames()).all(|t| !s.frame_detected(t)) {
+        if several && (0..s.num_frames()).all(|t| !s.frame_detected(t)) {
             // A dataset may hold a video in which nobody was found; the others are still described.
             eprintln!("pmc: skipped {name}: no joint is detected in any of the {} frames", s.num_frames());
             continue;
         }
-        let d = describer.describe(s).with_context(|| name.clone())?;
-        if a.json {
-            println!("{}", serde_json::to_string(&d)?);
-        } else if ds.len() == 1 {
-            println!("{}", d.program_text(s.fps));
-        } else {
-            println!("{name}: {}", d.program_text(s.fps));
+        // One long sequence gets a bar of its frames (a dataset's bar counts sequences).
+        let frames_bar = if ds.len() == 1 && s.num_frames() > LONG_SEQUENCE { super::progress::bar("describe", s.num_frames() as u64, "frames") } else { indicatif::ProgressBar::hidden() };
+        let d = describer
+            .describe_with_progress(s, &mut |done, total| {
+                frames_bar.set_length(total as u64);
+                frames_bar.set_position(done as u64);
+            })
+            .with_context(|| name.clone());
+        frames_bar.finish_and_clear();
+        let d = d?;
+        if let Some(why) = &d.reason {
+            eprintln!("pmc: {name}: described as nothing: {why}");
         }
+        let line = if a.json {
+            serde_json::to_string(&d)?
+        } else if !several {
+            d.program_text(s.fps)
+        } else {
+            format!("{name}: {}", d.program_text(s.fps))
+        };
+        bar.suspend(|| println!("{line}"));
     }
+    bar.finish_and_clear();
     Ok(())
 }
 

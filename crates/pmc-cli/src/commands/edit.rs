@@ -7,11 +7,11 @@ use super::concepts::{load_library, load_model};
 use super::synthesize::read_program;
 use anyhow::{anyhow, Context as _, Result};
 use pmc_concepts::describe::{description_from_labels, faces_left, prepare, primitives};
-use pmc_concepts::edit::{parse_ops, Timeline};
+use pmc_concepts::edit::{parse_ops, Item, Timeline};
 use pmc_concepts::{max_frame_step, SynthOptions};
 use pmc_io::Format;
 use pmc_motion::{CoordSpace, Sequence};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]
 #[command(after_help = "Examples:\n  pmc edit clip.json --ops 'count 1 8' -o longer.npy\n  pmc edit ../shared/data/repcount_dev --sequence stu8_42.mp4 --use-labels --ops 'count 1 3; insert 2 squat x2' -o e.json --gif before_after.gif\n  pmc edit clip.json --program 'squat x2; jump_jack x5' -o e.npy\n\nOperations (blocks numbered from 1, applied in order): count K N; delete K; insert K CONCEPT xN (before block K; K = blocks + 1 appends); replace K CONCEPT; speed K F.")]
@@ -59,6 +59,23 @@ pub struct Args {
     /// Render before (left) and after (right) side by side.
     #[arg(long)]
     pub gif: Option<PathBuf>,
+    #[command(flatten)]
+    pub limit: common::FrameLimit,
+}
+
+/// About how many frames the edited timeline makes: kept motion at its speed, every repetition
+/// to be synthesised at its concept's mean duration.
+fn estimated_frames(tl: &Timeline, lib: &pmc_concepts::ConceptLibrary, fps: f64) -> Result<f64> {
+    let mut frames = 0.0;
+    for it in &tl.items {
+        frames += match it {
+            Item::Filler { prims, speed } | Item::Rep { prims: Some(prims), speed, .. } => {
+                prims.iter().map(|p| p.duration()).sum::<usize>() as f64 / speed
+            }
+            Item::Rep { concept, prims: None, speed, .. } => super::synthesize::mean_repetition_frames(lib, concept, fps)? / speed,
+        };
+    }
+    Ok(frames)
 }
 
 /// The sequence padded to `t` frames (holding its last frame) and shifted right by `dx`.
@@ -73,6 +90,10 @@ fn pad(s: &Sequence, t: usize, dx: f64) -> Result<Sequence> {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    let program_file = a.program.as_deref().map(Path::new).filter(|p| p.is_file());
+    let inputs = [Some(a.input.as_path()), a.concepts.as_deref(), a.model.as_deref(), program_file];
+    let outputs = super::synthesize::sequence_and_gif_outputs(inputs.into_iter().flatten(), &a.output, a.gif.as_deref())?;
+    let named = |e: &dyn std::fmt::Display| anyhow!(outputs.message(e));
     let lib = load_library(&a.concepts)?;
     let names = lib.names();
     let ds = common::read(&a.input, a.format)?;
@@ -98,7 +119,10 @@ pub fn run(a: Args) -> Result<()> {
     };
     let mut tl = Timeline::new(&cp, &desc);
     if tl.blocks().is_empty() {
-        return Err(anyhow!("{name}: no repetitions found to edit"));
+        return Err(match &desc.reason {
+            Some(why) => anyhow!("{name}: nothing to edit: {why}"),
+            None => anyhow!("{name}: no repetitions found to edit"),
+        });
     }
     let old = tl.program();
     match (&a.program, &a.ops) {
@@ -114,14 +138,17 @@ pub fn run(a: Args) -> Result<()> {
         (None, None) => return Err(anyhow!("give --program NEW or --ops \"...\"")),
     }
     let fps = seq.fps.unwrap_or(lib.fps);
+    a.limit.check("the edited program makes", estimated_frames(&tl, &lib, fps)?, true)?;
     let opts = SynthOptions { cov_f: a.cov_f, seed: a.seed, fps, start: a.start, ..SynthOptions::default() };
     // The library faces right (left-facing training sequences were mirrored); new repetitions
     // take the input's facing.
     let lib = if faces_left(&prep) { lib.mirrored() } else { lib };
     let out = tl.render(&lib, &opts)?;
+    a.limit.check("the edited program makes", out.program.num_frames as f64, false)?;
     let mut after = out.sequence()?;
     after.source.name = format!("{name} (edited)");
-    pmc_io::write_output(&after, &a.output)?;
+    let kind = pmc_io::OutputKind::from_path(&a.output).ok_or_else(|| anyhow!("{}: unknown output extension", a.output.display()))?;
+    pmc_io::write_output_as(&after, kind, outputs.temp(&a.output)).map_err(|e| named(&e))?;
     let kept = out.repetitions.iter().filter(|r| r.real).count();
     println!("old program: {old}");
     println!("new program: {}", tl.program());
@@ -148,7 +175,13 @@ pub fn run(a: Args) -> Result<()> {
             .with_overlay(&both.1)
             .with_segments(pmc_render::segments_by_label(&spans, &labels));
         let ro = pmc_render::RenderOptions { width: 640, height: 320, ..pmc_render::RenderOptions::default() };
-        pmc_render::write_gif(&scene, &ro, g).map_err(|e| anyhow!("{e}"))?;
+        let bar = super::progress::bar("gif", t as u64, "frames");
+        let res = pmc_render::write_gif_with_progress(&scene, &ro, outputs.temp(g), &mut |done, _| bar.set_position(done as u64));
+        bar.finish_and_clear();
+        res.map_err(|e| named(&e))?;
+    }
+    outputs.commit()?;
+    if let Some(g) = &a.gif {
         println!("wrote {} (left: input reconstruction, right: edited)", g.display());
     }
     Ok(())

@@ -42,8 +42,8 @@ pub struct DescribeArgs {
     /// Cross-validation folds over the videos.
     #[arg(long, default_value_t = 5)]
     pub folds: usize,
-    /// Mixes built from each validation fold.
-    #[arg(long, default_value_t = 20)]
+    /// Mixes built from each validation fold (at most 10,000).
+    #[arg(long, default_value_t = 20, value_parser = common::at_most::<10_000>)]
     pub eval_mixes: usize,
     /// Also run the raw-frame network and the training-free periodicity counter.
     #[arg(long)]
@@ -99,7 +99,10 @@ fn run_describe(a: DescribeArgs) -> Result<()> {
             if a.seeds > 1 {
                 eprintln!("seed {} ({} of {})", p.seed, k + 1, a.seeds);
             }
-            runs.push(cross_validate(&videos, &concepts, &p, &o, &mut |s| eprintln!("{s}"))?);
+            let spin = super::progress::spinner("eval describe");
+            let run = cross_validate(&videos, &concepts, &p, &o, &mut |s| spin.suspend(|| eprintln!("{s}")));
+            spin.finish_and_clear();
+            runs.push(run?);
         }
         if runs.len() == 1 {
             runs.remove(0)
@@ -110,7 +113,10 @@ fn run_describe(a: DescribeArgs) -> Result<()> {
     };
     report["dataset"] = serde_json::json!(a.dataset.display().to_string());
     if let Some(p) = &a.json_out {
-        pmc_io::atomic_write(p, serde_json::to_string_pretty(&report)?.as_bytes())?;
+        let outputs = pmc_io::OutputPlan::new().input(&a.dataset).file(p, &["json"]).prepare()?;
+        pmc_io::atomic_write(outputs.temp(p), serde_json::to_string_pretty(&report)?.as_bytes())
+            .map_err(|e| anyhow::anyhow!(outputs.message(e)))?;
+        outputs.commit()?;
     }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);

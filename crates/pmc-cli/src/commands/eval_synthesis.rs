@@ -48,8 +48,8 @@ pub struct SynthesisArgs {
     /// `--model models/default` to use it anyway).
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// Seeded runs the metrics are averaged over.
-    #[arg(long, default_value_t = 20)]
+    /// Seeded runs the metrics are averaged over (at most 1,000).
+    #[arg(long, default_value_t = 20, value_parser = super::common::at_most::<1_000>)]
     pub runs: usize,
     /// Suite seed: every run's draws are derived from it (same seed, same report).
     #[arg(long, default_value_t = 0)]
@@ -109,6 +109,7 @@ fn subset(ds: &Dataset, keep: &[bool], want: bool) -> Dataset {
 }
 
 pub fn run_train(a: TrainClassifierArgs) -> Result<()> {
+    let outputs = pmc_io::OutputPlan::new().input(&a.dataset).dir(&a.output, pmc_io::MODEL_DIR).prepare()?;
     let ds = pmc_io::read_repcount(&a.dataset).with_context(|| format!("reading {}", a.dataset.display()))?;
     let classes = classes_of(&ds);
     if classes.len() < 2 {
@@ -137,7 +138,8 @@ pub fn run_train(a: TrainClassifierArgs) -> Result<()> {
         "train_accuracy": rep.train_accuracy,
         "final_train_loss": rep.final_train_loss,
     });
-    model.save_dir(&a.output)?;
+    model.save_dir(outputs.temp(&a.output)).map_err(|e| anyhow!(outputs.message(e)))?;
+    outputs.commit()?;
     eprintln!("wrote {}", a.output.display());
     Ok(())
 }
@@ -156,11 +158,11 @@ fn train_split_model(train_ds: &Dataset, seed: u64) -> Result<(Model, String)> {
     Ok((model, note))
 }
 
+/// Writes one output file through the output plan (parents created, temporary and rename).
 fn write_file(path: &Path, bytes: &[u8]) -> Result<()> {
-    if let Some(d) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(d).with_context(|| format!("creating {}", d.display()))?;
-    }
-    pmc_io::atomic_write(path, bytes).map_err(|e| anyhow!("{e}"))
+    let outputs = pmc_io::OutputPlan::new().file(path, &[]).prepare()?;
+    pmc_io::atomic_write(outputs.temp(path), bytes).map_err(|e| anyhow!(outputs.message(e)))?;
+    Ok(outputs.commit()?)
 }
 
 pub fn run_synthesis(a: SynthesisArgs) -> Result<()> {
@@ -211,10 +213,12 @@ pub fn run_synthesis(a: SynthesisArgs) -> Result<()> {
         };
         eprintln!("{note} [{:.1} s]", t0.elapsed().as_secs_f64());
         model_note = note;
+        let bar = super::progress::bar("eval synthesis: describing", is_test.iter().filter(|t| **t).count() as u64, "held-out videos");
         for (i, it) in ds.items.iter().enumerate() {
             if !is_test[i] {
                 continue;
             }
+            bar.inc(1);
             let name = it.sequence.source.name.clone();
             // The description `pmc describe` gives (CTC decoding plus the count refinement).
             let d = match pmc_describe::Describer::new(&model).describe(&it.sequence).with_context(|| name.clone()) {
@@ -230,6 +234,7 @@ pub fn run_synthesis(a: SynthesisArgs) -> Result<()> {
                 None => skipped.push(format!("{name}: description '{}' names no evaluated concept", d.tokens().join(" "))),
             }
         }
+        bar.finish_and_clear();
         for s in &skipped {
             eprintln!("controlled: skipped {s}");
         }
@@ -240,7 +245,10 @@ pub fn run_synthesis(a: SynthesisArgs) -> Result<()> {
     let opts = SuiteOptions { runs: a.runs, seed: a.seed, threads, start: a.start, ..SuiteOptions::default() };
     let t0 = Instant::now();
     let suite = Suite::new(&clf, &lib, &tr, &te, &cases, opts)?;
-    let rep = suite.run()?;
+    let spin = super::progress::spinner(&format!("eval synthesis: {} runs", a.runs));
+    let rep = suite.run();
+    spin.finish_and_clear();
+    let rep = rep?;
     eprintln!("suite: {} runs in {:.1} s (total {:.1} s, {threads} threads)", a.runs, t0.elapsed().as_secs_f64(), t_all.elapsed().as_secs_f64());
 
     let notes = vec![

@@ -1,6 +1,7 @@
 //! One module per subcommand: each has `Args` (clap) and `run(Args) -> anyhow::Result<()>`.
 
 pub mod common;
+pub mod progress;
 pub mod pose;
 pub mod convert;
 pub mod info;
@@ -12,6 +13,7 @@ pub mod render;
 pub mod simulate;
 pub mod primitives;
 pub mod bench;
+pub mod bench_long;
 pub mod concepts;
 pub mod synthesize;
 pub mod edit;

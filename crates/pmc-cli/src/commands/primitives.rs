@@ -47,10 +47,21 @@ pub struct Args {
     /// Also write the statistics (pooled and per sequence) as JSON to this file.
     #[arg(long)]
     pub stats_json: Option<PathBuf>,
+    /// Extract only shard K of N (1 <= K <= N) of a dataset's sequences: those whose name's
+    /// FNV-1a 64-bit hash mod N is K - 1; the output is then JSON Lines (README: Large corpora).
+    #[arg(long, value_name = "K/N", value_parser = common::Shard::parse)]
+    pub shard: Option<common::Shard>,
 }
 
 pub fn run(a: Args) -> Result<()> {
+    let mut plan = pmc_io::OutputPlan::new().input(&a.input).file(&a.output, &["json", "jsonl"]);
+    if let Some(p) = &a.stats_json {
+        plan = plan.file(p, &["json"]);
+    }
+    let outputs = plan.prepare()?;
     let ds = common::read(&a.input, a.format)?;
+    let several = ds.len() > 1;
+    let ds = common::shard_dataset(ds, a.shard, &a.input);
     let mut params = if a.no_period_prior { ExtractParams::without_period_prior() } else { ExtractParams::default() };
     if let Some(l) = a.lambda {
         params.lambda = l;
@@ -71,7 +82,9 @@ pub fn run(a: Args) -> Result<()> {
     let mut acc = StatsAccumulator::new();
     let mut lines = Vec::new();
     let mut skipped = Vec::new();
+    let bar = super::progress::sequences("primitives", ds.len());
     for item in &ds.items {
+        bar.inc(1);
         let name = &item.sequence.source.name;
         match extract_detailed(&item.sequence, &params) {
             Ok(ex) => {
@@ -79,19 +92,19 @@ pub fn run(a: Args) -> Result<()> {
                 lines.push(ex.program.to_json()?);
             }
             // A sequence with nothing detected has no program; say so and go on with the rest.
-            Err(e @ PrimError::NoDetections { .. }) if ds.len() > 1 => skipped.push(format!("{name}: {e}")),
+            Err(e @ PrimError::NoDetections { .. }) if several => skipped.push(format!("{name}: {e}")),
             Err(e) => return Err(e).with_context(|| format!("sequence '{name}'")),
         }
     }
+    bar.finish_and_clear();
+    // A shard may keep no sequence: an empty file, which merges as nothing.
     let mut out = lines.join("\n");
-    out.push('\n');
-    pmc_io::atomic_write(&a.output, out.as_bytes())?;
-    let d = acc.finish();
-    for s in &skipped {
-        eprintln!("pmc: skipped {s}");
+    if !lines.is_empty() {
+        out.push('\n');
     }
-    print_stats(&d, &params);
-    println!("  wrote       {} ({} programs)", a.output.display(), lines.len());
+    let named = |e: pmc_io::Error| anyhow::anyhow!(outputs.message(e));
+    pmc_io::atomic_write(outputs.temp(&a.output), out.as_bytes()).map_err(named)?;
+    let d = acc.finish();
     if let Some(p) = &a.stats_json {
         let v = serde_json::json!({
             "input": a.input.display().to_string(),
@@ -100,7 +113,15 @@ pub fn run(a: Args) -> Result<()> {
             "dataset": d,
             "per_sequence": acc.per_sequence(),
         });
-        pmc_io::atomic_write(p, serde_json::to_string_pretty(&v)?.as_bytes())?;
+        pmc_io::atomic_write(outputs.temp(p), serde_json::to_string_pretty(&v)?.as_bytes()).map_err(named)?;
+    }
+    outputs.commit()?;
+    for s in &skipped {
+        eprintln!("pmc: skipped {s}");
+    }
+    print_stats(&d, &params);
+    println!("  wrote       {} ({} programs)", a.output.display(), lines.len());
+    if let Some(p) = &a.stats_json {
         println!("  stats       {}", p.display());
     }
     Ok(())

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 .gif  animated, looping; frame delay from --fps (default: the sequence's, else 30) and --stride\n  \
 .png  a contact sheet of every --every-th frame (auto: at most --max-cells cells, default 24; with\n        \
 --every at most 400 unless --max-cells says otherwise); a single frame when --frames selects one\n        \
-frame\n  \
+frame (--frames 40)\n  \
 .mp4  H.264 through ffmpeg (must be installed: apt-get install ffmpeg)\n\n\
 --over VIDEO draws the skeleton over the video's frames, in its pixel coordinates (keypoints from\n  \
 `pmc pose`, or INPUT the video itself, tracked with --model/--roi); sequence frame t lies on video\n  \
@@ -28,7 +28,7 @@ Examples:\n  \
 pmc simulate --program \"squat x4, jump_jack x6\" -o demo.json && pmc render demo.json -o demo.gif --segments-from-labels\n  \
 pmc render ../shared/data/repcount_dev --sequence 3 -o rc3.png --segments-from-labels --every 10\n  \
 pmc edit demo.json --ops 'speed 1 1.5' -o edited.json && pmc render demo.json --over edited.json -o compare.mp4 --fps 30\n  \
-pmc render demo.json -o frame.png --frames 40-41 --size 640x480\n  \
+pmc render demo.json -o frame.png --frames 40 --size 640x480\n  \
 pmc render demo.json -o primitives.gif --segments primitives.json --stride 2 --fit canonical\n  \
 pmc primitives demo.json -o prog.json && pmc render demo.json --primitives prog.json -o recon.gif\n  \
 pmc render ../shared/data/repcount_dev --sequence stu8_42.mp4 --primitives p.jsonl -o rc.png --frames 0-120")]
@@ -78,8 +78,9 @@ pub struct Args {
     /// Draw every N-th frame (GIF, MP4).
     #[arg(long, default_value_t = 1)]
     pub stride: usize,
-    /// Frames a-b, the half-open range [a, b) (e.g. 0-300).
-    #[arg(long, value_parser = parse_range)]
+    /// Frame range a-b (inclusive, as in pose and describe: 0-299 is 300 frames), a- (to the
+    /// end) or a (one frame).
+    #[arg(long, value_parser = pmc_pose::parse_frame_range)]
     pub frames: Option<(usize, usize)>,
     /// Canvas size WxH (GIF, MP4, single PNG frame; default 480x480, over a video its aspect).
     #[arg(long, value_parser = parse_size)]
@@ -150,10 +151,16 @@ impl Drop for SigpipeIgnored {
 }
 
 /// Writes the MP4 with SIGPIPE ignored (see [`SigpipeIgnored`]).
-fn write_mp4(scene: &Scene, opts: &RenderOptions, output: &Path, ffmpeg: &Path) -> pmc_render::Result<pmc_render::AnimationInfo> {
+fn write_mp4(
+    scene: &Scene,
+    opts: &RenderOptions,
+    output: &Path,
+    ffmpeg: &Path,
+    progress: &mut dyn FnMut(usize, usize),
+) -> pmc_render::Result<pmc_render::AnimationInfo> {
     #[cfg(unix)]
     let _ignored = SigpipeIgnored::new();
-    pmc_render::write_mp4(scene, opts, output, ffmpeg)
+    pmc_render::write_mp4_with_progress(scene, opts, output, ffmpeg, progress)
 }
 
 /// The colour of the input drawn over a reconstruction (`--primitives`).
@@ -202,16 +209,6 @@ impl pmc_render::Backdrop for VideoBackdrop {
             }
         }
     }
-}
-
-fn parse_range(s: &str) -> Result<(usize, usize), String> {
-    let (a, b) = s.split_once('-').ok_or_else(|| format!("'{s}': expected a-b, e.g. 0-300"))?;
-    let a: usize = a.trim().parse().map_err(|_| format!("'{s}': bad start frame"))?;
-    let b: usize = b.trim().parse().map_err(|_| format!("'{s}': bad end frame"))?;
-    if b <= a {
-        return Err(format!("'{s}': the end must be after the start (range [a, b))"));
-    }
-    Ok((a, b))
 }
 
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
@@ -342,16 +339,22 @@ pub fn run(a: Args) -> Result<()> {
     let kind = match &a.to {
         Some(t) => OutputKind::from_name(t).ok_or_else(|| anyhow!("--to {t}: expected gif, png or mp4"))?,
         None => OutputKind::from_path(&a.output)
-            .ok_or_else(|| anyhow!("{}: unknown output extension (use .gif, .png or .mp4, or --to)", a.output.display()))?,
+            .ok_or_else(|| anyhow!("{}: unknown output extension (known: .gif, .png, .mp4; or name the kind with --to)", a.output.display()))?,
     };
+    // Checked before anything is read; written to a temporary beside it and renamed at the end.
+    let inputs = [Some(a.input.as_path()), a.primitives.as_deref(), a.segments.as_deref(), a.over.as_deref()];
+    let outputs = pmc_io::OutputPlan::new().inputs(inputs.into_iter().flatten()).file(&a.output, &[]).prepare()?;
+    let tmp = outputs.temp(&a.output).to_path_buf();
+    let named = |e: pmc_render::RenderError| anyhow!(outputs.message(e));
     let over_video = a.over.as_deref().filter(|p| pmc_pose::is_video_path(p));
-    let mut frames = a.frames;
+    // --frames is inclusive; pmc-render draws the half-open [start, end).
+    let mut frames = a.frames.map(|(s, e)| (s, e.saturating_add(1)));
     let ds = if a.format == Format::Auto && pmc_pose::is_video_path(&a.input) {
         // Track only the frames to draw; the sequence then starts at the range's first frame.
         let opts = pmc_pose::PoseOptions {
             model: a.model,
             roi: a.roi,
-            frames: frames.take().map(|(s, e)| (s, e - 1)),
+            frames: frames.take().and(a.frames),
             ..Default::default()
         };
         common::read_video(&a.input, &opts)?
@@ -361,6 +364,13 @@ pub fn run(a: Args) -> Result<()> {
     let (k, item) = pick(&ds, a.sequence.as_deref(), &a.input)?;
     if item.sequence.is_empty() {
         bail!("{}: sequence {k} has no frames", a.input.display());
+    }
+    if let (Some((s, e)), Some(_)) = (a.frames, frames) {
+        let n = item.sequence.num_frames();
+        if s >= n {
+            let end = if e == usize::MAX { String::new() } else { e.to_string() };
+            bail!("--frames {s}-{end}: {} sequence {k} has {n} frames (0-{})", a.input.display(), n - 1);
+        }
     }
     // --primitives: the executed program (canonical) is the figure, the input mapped into the
     // canonical frame is drawn over it.
@@ -456,16 +466,20 @@ pub fn run(a: Args) -> Result<()> {
             ""
         }
     );
-    if let Some(parent) = a.output.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent).with_context(|| format!("{}: cannot create directory", parent.display()))?;
-    }
     match kind {
         OutputKind::Gif | OutputKind::Mp4 => {
-            let info = if kind == OutputKind::Gif {
-                pmc_render::write_gif(&scene, &opts, &a.output)?
-            } else {
-                write_mp4(&scene, &opts, &a.output, &a.ffmpeg)?
+            let bar = super::progress::bar("render", 0, "frames");
+            let mut progress = |done: usize, total: usize| {
+                bar.set_length(total as u64);
+                bar.set_position(done as u64);
             };
+            let info = if kind == OutputKind::Gif {
+                pmc_render::write_gif_with_progress(&scene, &opts, &tmp, &mut progress).map_err(named)?
+            } else {
+                write_mp4(&scene, &opts, &tmp, &a.ffmpeg, &mut progress).map_err(named)?
+            };
+            bar.finish_and_clear();
+            outputs.commit()?;
             let bytes = std::fs::metadata(&a.output).map(|m| m.len()).unwrap_or(0);
             println!(
                 "wrote {}: {} frames, {}x{}, {:.2} fps, {:.1} KiB; {what}",
@@ -478,11 +492,12 @@ pub fn run(a: Args) -> Result<()> {
             );
         }
         OutputKind::Png => {
-            let single = matches!(a.frames, Some((s, e)) if e == s + 1);
+            let single = matches!(a.frames, Some((s, e)) if e == s);
             if single {
                 // (A video INPUT was tracked from the range's first frame: sequence frame 0.)
                 let t = frames.map(|f| f.0).unwrap_or(0);
-                pmc_render::write_png_frame(&scene, &opts, t, &a.output)?;
+                pmc_render::write_png_frame(&scene, &opts, t, &tmp).map_err(named)?;
+                outputs.commit()?;
                 println!("wrote {}: frame {t}, {}x{}; {what}", a.output.display(), opts.width, opts.height);
             } else {
                 let max_cells = a.max_cells.unwrap_or(if a.every.is_some_and(|e| e > 0) { EVERY_MAX_CELLS } else { AUTO_MAX_CELLS });
@@ -493,8 +508,9 @@ pub fn run(a: Args) -> Result<()> {
                     let cells = e.saturating_sub(s).div_ceil(every);
                     if cells > max_cells {
                         bail!(
-                            "{}: a contact sheet of every {every}th frame of frames {s}-{e} has {cells} cells, more than --max-cells {max_cells}; use a larger --every, a shorter --frames or a larger --max-cells",
-                            a.output.display()
+                            "{}: a contact sheet of every {every}th frame of frames {s}-{} has {cells} cells, more than --max-cells {max_cells}; use a larger --every, a shorter --frames or a larger --max-cells",
+                            a.output.display(),
+                            e.saturating_sub(1)
                         );
                     }
                 }
@@ -505,7 +521,8 @@ pub fn run(a: Args) -> Result<()> {
                     cell_height: a.cell.1,
                     max_cells,
                 };
-                let frames = pmc_render::write_contact_sheet(&scene, &opts, &sheet, &a.output)?;
+                let frames = pmc_render::write_contact_sheet(&scene, &opts, &sheet, &tmp).map_err(named)?;
+                outputs.commit()?;
                 let step = if frames.len() > 1 { frames[1] - frames[0] } else { 1 };
                 println!(
                     "wrote {}: contact sheet of {} frames ({}-{}, every {step}); {what}",
@@ -592,7 +609,7 @@ mod tests {
         assert!(px.iter().any(|p| near(p, grey, 4)), "no input drawn ({grey:?})");
         // The command writes it: one PNG frame.
         let png = dir.join("frame.png");
-        let range = format!("{t}-{}", t + 1);
+        let range = format!("{t}");
         run(args(&[input.to_str().unwrap(), "--primitives", prog.to_str().unwrap(), "--frames", &range, "-o", png.to_str().unwrap()])).unwrap();
         assert_eq!(&std::fs::read(&png).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
         // The same program among others in JSON Lines is found by name; a GIF of a range works.
@@ -629,7 +646,7 @@ mod tests {
         let v = video.to_str().unwrap();
         // GIF of video frames 2-4, the canvas keeps the 1768x994 aspect at width 960.
         let gif = dir.join("over.gif");
-        run(args(&[v, "--over", v, "--model", "lite", "--roi", "360,0,640,600", "--frames", "2-5", "-o", gif.to_str().unwrap()])).unwrap();
+        run(args(&[v, "--over", v, "--model", "lite", "--roi", "360,0,640,600", "--frames", "2-4", "-o", gif.to_str().unwrap()])).unwrap();
         let bytes = std::fs::read(&gif).unwrap();
         assert_eq!(&bytes[..6], b"GIF89a");
         assert_eq!((u16::from_le_bytes([bytes[6], bytes[7]]), u16::from_le_bytes([bytes[8], bytes[9]])), (960, 540));
@@ -644,7 +661,7 @@ mod tests {
         assert_eq!(probe(&gif), "960,540,3", "GIF: one frame per drawn frame");
         // MP4 through ffmpeg, explicit size.
         let mp4 = dir.join("over.mp4");
-        run(args(&[v, "--over", v, "--model", "lite", "--roi", "360,0,640,600", "--frames", "0-3", "--size", "320x180", "-o", mp4.to_str().unwrap()])).unwrap();
+        run(args(&[v, "--over", v, "--model", "lite", "--roi", "360,0,640,600", "--frames", "0-2", "--size", "320x180", "-o", mp4.to_str().unwrap()])).unwrap();
         assert_eq!(probe(&mp4), "320,180,3");
 
         // The canvas shows the video frame under the figure, in the video's pixel coordinates.

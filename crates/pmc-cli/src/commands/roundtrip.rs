@@ -49,6 +49,8 @@ pub struct Args {
     /// Print the report as JSON (every case included).
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub limit: common::FrameLimit,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -58,6 +60,17 @@ pub fn run(a: Args) -> Result<()> {
     if names.is_empty() {
         return Err(anyhow!("the library and the description model share no concept"));
     }
+    // All programs together, before any is made: blocks uniform in 1..=max_blocks, counts in
+    // 1..=max_count, each repetition at the mean duration over the concepts (at 30 fps).
+    let mut per_rep = 0.0;
+    for c in &names {
+        per_rep += super::synthesize::mean_repetition_frames(&lib, c, pmc_concepts::SynthOptions::default().fps)? / names.len() as f64;
+    }
+    let mean = |m: usize| (1.0 + m.max(1) as f64) / 2.0;
+    let per_program = 2.0 * a.hold as f64 + mean(a.max_blocks) * mean(a.max_count) * per_rep;
+    let what = format!("{} programs of up to {} blocks of up to {} repetitions make", a.programs, a.max_blocks, a.max_count);
+    a.limit.check(&what, a.programs as f64 * per_program, true)?;
+    let bar = super::progress::bar("roundtrip", a.programs as u64, "programs");
     let tmp = tempdir()?;
     let describer = a.describe.describer(&model);
     let opts = RoundTripOptions {
@@ -79,9 +92,12 @@ pub fn run(a: Args) -> Result<()> {
         let _ = std::fs::remove_file(&f);
         let s = &back.items.first().ok_or_else(|| io(anyhow!("no sequence read back")))?.sequence;
         // Exactly `pmc describe`'s path (count refinement included unless --no-refine).
-        describer.describe(s).map_err(|e| io(e.into()))
+        let d = describer.describe(s).map_err(|e| io(e.into()));
+        bar.set_position(i as u64 + 1);
+        d
     };
     let res = run_roundtrip(&lib, &names, &opts, &mut describe);
+    bar.finish_and_clear();
     let _ = std::fs::remove_dir_all(&tmp);
     let rep = res?;
     if a.json {

@@ -2,10 +2,10 @@
 
 use anyhow::{bail, Context, Result};
 use pmc_motion::{Dataset, Item};
-use pmc_sim::{parse_program, repcount_ready, simulate_dataset, simulate_sequence, SimConfig};
+use pmc_sim::{parse_program, repcount_ready, simulate_dataset_with_progress, simulate_sequence, SimConfig};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(clap::Args)]
 #[command(after_help = "Output:\n  \
@@ -49,13 +49,32 @@ pub struct Args {
     /// A JSON simulator configuration (fields of pmc_sim::SimConfig; missing fields take defaults).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    #[command(flatten)]
+    pub limit: super::common::FrameLimit,
 }
 
-fn is_file_output(p: &Path) -> bool {
-    pmc_io::OutputKind::from_path(p).is_some()
+/// About how many frames one sequence of `program` (a fixed program, or `None`: drawn as
+/// `pmc_sim::simulate_dataset` draws them) has: repetitions and idle filler at their ranges' middles.
+fn mean_sequence_frames(cfg: &SimConfig, program: Option<&[(String, usize)]>) -> f64 {
+    let mid = |r: [f64; 2]| (r[0] + r[1]) / 2.0;
+    let (reps, blocks) = match program {
+        Some(p) => (p.iter().map(|(_, n)| *n as f64).sum::<f64>(), p.len() as f64),
+        None => {
+            let multi_blocks = (cfg.blocks[0] + cfg.blocks[1]) as f64 / 2.0;
+            let blocks = 1.0 + cfg.multi_fraction * (multi_blocks - 1.0);
+            (blocks * (cfg.reps[0] + cfg.reps[1]) as f64 / 2.0, blocks)
+        }
+    };
+    cfg.fps * (reps * mid(cfg.rep_seconds) + (blocks + 1.0) * mid(cfg.idle_seconds))
 }
 
 pub fn run(a: Args) -> Result<()> {
+    // Checked before anything is simulated; a directory is built beside the target and swapped in whole.
+    let file_output = pmc_io::is_file_output(&a.output, pmc_io::OutputKind::EXTENSIONS)?;
+    let plan = pmc_io::OutputPlan::new().inputs(a.config.as_deref());
+    let plan = if file_output { plan.file(&a.output, pmc_io::OutputKind::EXTENSIONS) } else { plan.dir(&a.output, pmc_io::REPCOUNT_DIR) };
+    let outputs = plan.prepare()?;
+    let tmp = outputs.temp(&a.output).to_path_buf();
     let mut cfg = match &a.config {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("{}", p.display()))?;
@@ -78,13 +97,16 @@ pub fn run(a: Args) -> Result<()> {
         cfg.drop_joint_prob = 0.0;
     }
     cfg.validate()?;
-    let ds = match &a.program {
-        Some(text) => {
-            let program = parse_program(text)?;
-            let n = a.sequences.unwrap_or(1);
-            if n == 0 {
-                bail!("--sequences must be at least 1");
-            }
+    let program = a.program.as_deref().map(parse_program).transpose()?;
+    let n = a.sequences.unwrap_or(if program.is_some() { 1 } else { 20 });
+    if n == 0 {
+        bail!("--sequences must be at least 1");
+    }
+    let what = if n == 1 { "the simulated sequence makes".to_string() } else { format!("{n} simulated sequences make") };
+    a.limit.check(&what, n as f64 * mean_sequence_frames(&cfg, program.as_deref()), true)?;
+    let bar = super::progress::bar("simulate", n as u64, "sequences");
+    let ds = match program {
+        Some(program) => {
             let mut master = ChaCha8Rng::seed_from_u64(a.seed);
             let mut items = Vec::with_capacity(n);
             for k in 0..n {
@@ -92,30 +114,25 @@ pub fn run(a: Args) -> Result<()> {
                 let (mut seq, labels) = simulate_sequence(&program, &cfg, &mut rng)?;
                 seq.source.name = format!("sim_{k:04}");
                 items.push(Item { sequence: seq, labels: Some(labels) });
+                bar.set_position(k as u64 + 1);
             }
             Dataset { items }
         }
-        None => simulate_dataset(a.sequences.unwrap_or(20), &cfg, a.seed)?,
+        None => simulate_dataset_with_progress(n, &cfg, a.seed, &mut |k| bar.set_position(k as u64))?,
     };
+    bar.finish_and_clear();
     let out = &a.output;
-    let written = if is_file_output(out) {
+    let written = if let Some(kind) = pmc_io::OutputKind::from_path(out).filter(|_| file_output) {
         if ds.len() != 1 {
             bail!("{}: a .json/.csv/.npy file holds one sequence, but {} were simulated; write a directory instead", out.display(), ds.len());
         }
-        if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-            std::fs::create_dir_all(parent).with_context(|| format!("{}: cannot create directory", parent.display()))?;
-        }
-        let item = &ds.items[0];
-        if pmc_io::OutputKind::from_path(out) == Some(pmc_io::OutputKind::Json) {
-            pmc_io::write_item_json(item, out)?;
-        } else {
-            pmc_io::write_output(&item.sequence, out)?;
-        }
+        pmc_io::write_item_as(&ds.items[0], kind, &tmp).map_err(|e| anyhow::anyhow!(outputs.message(e)))?;
         "one sequence, pixels"
     } else {
-        pmc_io::write_repcount(&repcount_ready(&ds)?, out)?;
+        pmc_io::write_repcount(&repcount_ready(&ds)?, &tmp).map_err(|e| anyhow::anyhow!(outputs.message(e)))?;
         "RepCount layout"
     };
+    outputs.commit()?;
     let frames = ds.total_frames();
     let reps: usize = ds.items.iter().filter_map(|i| i.labels.as_ref()).map(|l| l.count).sum();
     let missing: usize = ds.items.iter().map(|i| i.sequence.missing_count()).sum();

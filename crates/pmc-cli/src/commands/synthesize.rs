@@ -6,7 +6,7 @@ use pmc_concepts::synth::OutRepetition;
 use pmc_concepts::{max_frame_step, synthesize, Program, SynthOptions};
 use pmc_describe::Description;
 use pmc_motion::Sequence;
-use pmc_render::{segments_by_label, write_gif, RenderOptions, Scene};
+use pmc_render::{segments_by_label, write_gif_with_progress, RenderOptions, Scene};
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]
@@ -43,6 +43,8 @@ pub struct Args {
     /// the first object of JSON Lines).
     #[arg(long = "timing-from")]
     pub timing_from: Option<PathBuf>,
+    #[command(flatten)]
+    pub limit: super::common::FrameLimit,
 }
 
 /// Per-repetition frame counts of a description file.
@@ -52,16 +54,68 @@ pub fn read_timing(path: &Path) -> Result<Vec<usize>> {
     let d: Description = serde_json::from_str(first)
         .or_else(|_| serde_json::from_str(&text))
         .map_err(|e| anyhow!("{}: not a `pmc describe --json` description: {e}", path.display()))?;
-    let t: Vec<usize> = d
-        .program
-        .iter()
-        .flat_map(|b| b.repetitions.iter().map(|r| r.end_frame.saturating_sub(r.start_frame)))
-        .filter(|&n| n > 0)
-        .collect();
+    // Repetitions are numbered from 1 over the whole program, as a reader counts them.
+    let reps: Vec<&pmc_describe::Repetition> = d.program.iter().flat_map(|b| b.repetitions.iter()).collect();
+    let mut t = Vec::with_capacity(reps.len());
+    for (i, r) in reps.iter().enumerate() {
+        if r.end_frame <= r.start_frame {
+            return Err(anyhow!(
+                "{}: repetition {} ends (frame {}) at or before its start (frame {})",
+                path.display(),
+                i + 1,
+                r.end_frame,
+                r.start_frame
+            ));
+        }
+        if let Some(p) = i.checked_sub(1).map(|j| reps[j]) {
+            if r.start_frame < p.end_frame {
+                return Err(anyhow!(
+                    "{}: repetition {} starts (frame {}) before repetition {} ends (frame {}): repetitions must be in order and not overlap",
+                    path.display(),
+                    i + 1,
+                    r.start_frame,
+                    i,
+                    p.end_frame
+                ));
+            }
+        }
+        t.push(r.end_frame - r.start_frame);
+    }
     if t.is_empty() {
         return Err(anyhow!("{}: the description has no repetitions", path.display()));
     }
     Ok(t)
+}
+
+/// Mean frames of one repetition of `concept` at `fps` (the longest of its groups; each
+/// primitive lasts at least a frame, as in synthesis).
+pub fn mean_repetition_frames(lib: &pmc_concepts::ConceptLibrary, concept: &str, fps: f64) -> Result<f64> {
+    let c = lib.get(concept)?;
+    let scale = fps / lib.fps;
+    let frames = |prims: &[pmc_concepts::library::Gaussian]| -> f64 {
+        prims.iter().map(|g| (g.mean.last().copied().unwrap_or(0.0) * scale).max(1.0)).sum()
+    };
+    Ok(c.modes.iter().map(|m| frames(&m.primitives)).fold(frames(&c.primitives), f64::max))
+}
+
+/// About how many frames `program` makes: the held first and last poses, and every repetition
+/// at its `timing` length or its concept's mean.
+pub fn estimated_frames(lib: &pmc_concepts::ConceptLibrary, program: &Program, fps: f64, hold: usize, timing: Option<&[usize]>) -> Result<f64> {
+    let mut frames = 2.0 * hold as f64;
+    let mut k = 0usize;
+    for b in &program.blocks {
+        match timing {
+            Some(t) if !t.is_empty() => {
+                // Repetition k takes t[k % len]; a whole cycle at a time for huge counts.
+                let (cycles, rest) = (b.count / t.len(), b.count % t.len());
+                frames += cycles as f64 * t.iter().sum::<usize>() as f64;
+                frames += (0..rest).map(|i| t[(k + i) % t.len()] as f64).sum::<f64>();
+            }
+            _ => frames += b.count as f64 * mean_repetition_frames(lib, &b.concept, fps)?,
+        }
+        k += b.count;
+    }
+    Ok(frames)
 }
 
 /// The program argument: text, JSON, or a file holding either.
@@ -79,19 +133,47 @@ pub fn render_gif(seq: &Sequence, reps: &[OutRepetition], label: impl Fn(&OutRep
     let shown = pmc_concepts::display::restore_aspect(seq);
     let scene = Scene::new(&shown).with_segments(segments_by_label(&spans, &labels));
     let opts = RenderOptions { width: 360, height: 360, ..RenderOptions::default() };
-    write_gif(&scene, &opts, path).map_err(|e| anyhow!("{e}"))?;
+    let bar = super::progress::bar("gif", seq.num_frames() as u64, "frames");
+    let res = write_gif_with_progress(&scene, &opts, path, &mut |done, _| bar.set_position(done as u64));
+    bar.finish_and_clear();
+    res.map_err(|e| anyhow!("{e}"))?;
     Ok(())
 }
 
+/// The plan of a command that writes a sequence (`-o`) and optionally a GIF (`--gif`).
+pub fn sequence_and_gif_outputs<'a>(
+    inputs: impl IntoIterator<Item = &'a Path>,
+    output: &Path,
+    gif: Option<&Path>,
+) -> Result<pmc_io::Outputs> {
+    let mut plan = pmc_io::OutputPlan::new().inputs(inputs).file(output, pmc_io::OutputKind::EXTENSIONS);
+    if let Some(g) = gif {
+        plan = plan.file(g, &["gif"]);
+    }
+    Ok(plan.prepare()?)
+}
+
 pub fn run(a: Args) -> Result<()> {
+    let program_file = Path::new(&a.program);
+    let inputs = [a.concepts.as_deref(), a.timing_from.as_deref(), program_file.is_file().then_some(program_file)];
+    let outputs = sequence_and_gif_outputs(inputs.into_iter().flatten(), &a.output, a.gif.as_deref())?;
     let lib = load_library(&a.concepts)?;
     let program = read_program(&a.program, &lib.names())?;
     let timing = a.timing_from.as_deref().map(read_timing).transpose()?;
+    // Refused before any sampling: an estimate from the mean durations, then (below) the exact
+    // count of the sampled program before its frames are made.
+    a.limit.check("the program makes", estimated_frames(&lib, &program, a.fps, a.hold, timing.as_deref())?, true)?;
     let opts = SynthOptions { cov_f: a.cov_f, seed: a.seed, fps: a.fps, timing, hold: a.hold, start: a.start, ..SynthOptions::default() };
     let s = synthesize(&lib, &program, &opts)?;
+    a.limit.check("the program makes", s.program.num_frames as f64, false)?;
     let mut seq = s.sequence()?;
     seq.source.name = program.to_string();
-    pmc_io::write_output(&seq, &a.output)?;
+    let kind = pmc_io::OutputKind::from_path(&a.output).ok_or_else(|| anyhow!("{}: unknown output extension", a.output.display()))?;
+    pmc_io::write_output_as(&seq, kind, outputs.temp(&a.output)).map_err(|e| anyhow!(outputs.message(e)))?;
+    if let Some(g) = &a.gif {
+        render_gif(&seq, &s.repetitions, |r| r.concept.clone(), outputs.temp(g)).map_err(|e| anyhow!(outputs.message(e)))?;
+    }
+    outputs.commit()?;
     println!(
         "{}: {} repetitions, {} primitives, {} frames ({:.1} s at {} fps), largest joint step {:.1}; wrote {}",
         program,
@@ -104,7 +186,6 @@ pub fn run(a: Args) -> Result<()> {
         a.output.display()
     );
     if let Some(g) = &a.gif {
-        render_gif(&seq, &s.repetitions, |r| r.concept.clone(), g)?;
         println!("wrote {}", g.display());
     }
     Ok(())

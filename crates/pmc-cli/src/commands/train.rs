@@ -49,11 +49,11 @@ pub struct RecipeOpts {
     /// Self-training rounds of the low-resource recipe (--singles-per-concept).
     #[arg(long, default_value_t = 2)]
     pub self_train_rounds: usize,
-    /// Mixes built from the training videos, per epoch.
-    #[arg(long, default_value_t = 60)]
+    /// Mixes built from the training videos, per epoch (at most 10,000).
+    #[arg(long, default_value_t = 60, value_parser = super::common::at_most::<10_000>)]
     pub mixes: usize,
-    /// Crops of consecutive repetitions per training video per epoch.
-    #[arg(long, default_value_t = 4)]
+    /// Crops of consecutive repetitions per training video per epoch (at most 1,000).
+    #[arg(long, default_value_t = 4, value_parser = super::common::at_most::<1_000>)]
     pub crops: usize,
     /// Time-stretch factors of the augmentation (comma-separated; 1 alone = none).
     #[arg(long, default_value = "0.7,0.85,1.2,1.4", value_delimiter = ',')]
@@ -77,8 +77,8 @@ pub struct RecipeOpts {
     /// greedy-decoding NormED.
     #[arg(long)]
     pub select_by_loss: bool,
-    /// Most training epochs per round.
-    #[arg(long, default_value_t = 60)]
+    /// Most training epochs per round (at most 10,000).
+    #[arg(long, default_value_t = 60, value_parser = super::common::at_most::<10_000>)]
     pub epochs: usize,
     /// Learning rate.
     #[arg(long, default_value_t = 2e-3)]
@@ -104,12 +104,13 @@ pub struct RecipeOpts {
     /// motion of the training videos, labelled with their own repetition spans; fitted on only
     /// (never early-stopping videos). Default: 200, or 0 with
     /// --singles-per-concept (the library needs every repetition annotated; asking for them
-    /// there is an error). 0 = none.
-    #[arg(long)]
+    /// there is an error). 0 = none; at most 10,000 (about 3.6 million frames).
+    #[arg(long, value_parser = super::common::at_most::<10_000>)]
     pub synthetic: Option<usize>,
     /// With synthesised training videos: this many more, synthesised alike, join the real
-    /// early-stopping videos (whole), so the epoch is chosen for synthesised input too.
-    #[arg(long, default_value_t = 10)]
+    /// early-stopping videos (whole), so the epoch is chosen for synthesised input too (at most
+    /// 10,000).
+    #[arg(long, default_value_t = 10, value_parser = super::common::at_most::<10_000>)]
     pub synthetic_val: usize,
     /// Start pose of the synthesised videos' blocks: `real` (one of the training occurrences'
     /// own start poses: real bodies and camera views; `auto` is the same here, the library learnt
@@ -272,14 +273,28 @@ pub fn train_with_opts(
 }
 
 pub fn run(a: Args) -> Result<()> {
+    // A model directory is built beside the target and swapped in whole (its other files kept).
+    let outputs = pmc_io::OutputPlan::new().input(&a.input).dir(&a.output, pmc_io::MODEL_DIR).prepare()?;
     let ds = common::read(&a.input, a.format)?;
     let (videos, concepts) = labelled_videos(&ds)?;
     let verbose = a.opts.verbose;
-    let (mut model, rep) = train_with_opts(&videos, &concepts, &a.opts, &mut |tag, l| {
-        if verbose {
-            eprintln!("{tag} epoch {:>3}  train {:.4}  val {:.4}  ned {:.3}  {:.1}s", l.epoch, l.train_loss, l.val_loss, l.val_ned, l.seconds);
+    // One bar per training run (a committee member, a self-training round: its tag), over its
+    // most epochs (early stopping may end it sooner).
+    let bar = super::progress::bar("train", a.opts.epochs as u64, "epochs");
+    let mut last_tag = String::new();
+    let trained = train_with_opts(&videos, &concepts, &a.opts, &mut |tag, l| {
+        if tag != last_tag {
+            last_tag = tag.to_string();
+            bar.set_message(last_tag.clone());
+            bar.reset();
         }
-    })?;
+        bar.set_position(l.epoch as u64);
+        if verbose {
+            bar.suspend(|| eprintln!("{tag} epoch {:>3}  train {:.4}  val {:.4}  ned {:.3}  {:.1}s", l.epoch, l.train_loss, l.val_loss, l.val_ned, l.seconds));
+        }
+    });
+    bar.finish_and_clear();
+    let (mut model, rep) = trained?;
     model.config.notes.insert("trained_on".into(), serde_json::json!(a.input.display().to_string()));
     model.config.notes.insert("videos".into(), serde_json::json!(videos.len()));
     if rep.extra_videos > 0 {
@@ -291,7 +306,8 @@ pub fn run(a: Args) -> Result<()> {
         model.config.notes.insert("committee".into(), serde_json::json!(model.num_voters()));
     }
     model.config.notes.insert("report".into(), serde_json::to_value(&rep)?);
-    model.save_dir(&a.output)?;
+    model.save_dir(outputs.temp(&a.output)).map_err(|e| anyhow!(outputs.message(e)))?;
+    outputs.commit()?;
     let committee = match model.num_voters() {
         1 => String::new(),
         n => format!("a committee of {n} models (the figures are its first model's) "),
