@@ -9,7 +9,7 @@ fuzz_target!(|data: &[u8]| {
         if let Ok(p) = pmc_concepts::Program::parse(s, known) {
             // What parses prints back to text that parses to the same program.
             let again = pmc_concepts::Program::parse(&p.to_string(), known);
-            assert!(again.as_ref() == Ok(&p) || known.is_empty(), "{s:?} -> {p} -> {again:?}");
+            assert!(matches!(&again, Ok(q) if *q == p) || known.is_empty(), "{s:?} -> {p} -> {again:?}");
             let _ = (p.normalised(), p.tokens(), p.to_json());
         }
     }
