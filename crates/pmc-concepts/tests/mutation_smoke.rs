@@ -120,7 +120,10 @@ fn mutated_programs_and_edit_ops_never_panic() {
             if let Ok(p) = Program::parse(&s, k) {
                 // What parses prints back to text that parses to the same program.
                 if !k.is_empty() {
-                    assert_eq!(Program::parse(&p.to_string(), k).as_ref(), Ok(&p), "{s:?}");
+                    match Program::parse(&p.to_string(), k) {
+                        Ok(again) => assert_eq!(again, p, "{s:?}"),
+                        Err(e) => panic!("{s:?} parsed as {p}, which does not parse back: {e}"),
+                    }
                 }
             }
             let _ = parse_ops(&s, k);
