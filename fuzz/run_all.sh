@@ -3,7 +3,7 @@
 # or MAX_TIME seconds (default 600), whichever comes first. Logs go to fuzz/logs/<target>.log, new
 # corpus entries to fuzz/corpus/<target>/, crashes to fuzz/artifacts/<target>/.
 #
-# Usage: fuzz/run_all.sh [TARGET ...]   (default: every target; seed first with fuzz/seed.sh)
+# Usage: fuzz/run_all.sh [TARGET ...] (default: all; seed first with fuzz/seed.sh)
 # Environment: MAX_TIME (s), RUNS (executions), CARGO_TARGET_DIR (default /tmp/tgt_A_fuzz).
 set -uo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
@@ -12,7 +12,7 @@ max_time="${MAX_TIME:-600}"
 runs="${RUNS:-1000000}"
 tdir="${CARGO_TARGET_DIR:-/tmp/tgt_A_fuzz}"
 targets=("$@")
-[ ${#targets[@]} -gt 0 ] || targets=(program edit_ops csv npy mediapipe openpose alphapose coco pmc_json deepmimic repcount library model)
+[ ${#targets[@]} -gt 0 ] || targets=(program edit_ops csv npy mediapipe openpose alphapose coco pmc_json deepmimic repcount pennaction library model)
 mkdir -p logs
 for t in "${targets[@]}"; do
   mkdir -p "corpus/$t" "artifacts/$t"

@@ -17,7 +17,7 @@ fx="$root/crates/pmc-io/tests/fixtures"
 pmc="${1:-${PMC:-$root/target/release/pmc}}"
 
 mkdir -p "$out"
-for t in mediapipe openpose alphapose coco csv npy pmc_json repcount deepmimic program edit_ops library model; do
+for t in mediapipe openpose alphapose coco csv npy pmc_json repcount deepmimic pennaction program edit_ops library model; do
   mkdir -p "$out/$t"
 done
 [ -d "$data" ] || echo "seed.sh: $data not found: seeding from the repository's samples only" >&2
@@ -149,6 +149,28 @@ for p in sorted(glob.glob(os.path.join(data, "deepmimic/joints3d/*.json")))[:5]:
     if "t" in d:
         e["t"] = d["t"][:4]
     put("deepmimic", os.path.basename(p) + ".first4", json.dumps(e))
+
+# --- Penn Action: a few real MAT-files as they are (doubles, and x / y stored as uint8 / uint16;
+# 1605's x and y streams lack the zlib end), the same with every variable inflated to a plain
+# miMATRIX (so mutations reach the matrix parser, not only zlib), and truncated copies.
+import zlib
+def mat_inflated(b):
+    out, pos = bytearray(b[:128]), 128
+    while pos + 8 <= len(b):
+        size = struct.unpack_from("<I", b, pos + 4)[0]
+        out += zlib.decompressobj().decompress(b[pos + 8:pos + 8 + size])
+        pos += 8 + size
+    return bytes(out)
+for clip in ("0002", "0115", "0100", "1605", "2173"):
+    p = os.path.join(data, "penn_action/labels", clip + ".mat")
+    if not os.path.exists(p):
+        continue
+    b = read(p)
+    put("pennaction", clip + ".mat", b)
+    put("pennaction", clip + "_inflated.mat", mat_inflated(b))
+    if clip == "0002":
+        for n in (127, 128, 200, len(b) // 2, len(b) - 3):
+            put("pennaction", f"{clip}_cut{n}.mat", b[:n])
 
 # --- Programs and edit operations: every form of the grammars.
 for k, s in enumerate([

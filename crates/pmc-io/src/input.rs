@@ -28,11 +28,13 @@ pub enum Format {
     Repcount,
     /// A DeepMimic clip (motion `.txt` or `_joints3d.json`) or a folder of them, projected by a camera.
     Deepmimic,
+    /// A Penn Action annotation file (`NNNN.mat`, MATLAB 5) or a folder of them (`labels/*.mat`).
+    Pennaction,
 }
 
 impl Format {
     pub const NAMES: &'static [&'static str] =
-        &["auto", "mediapipe", "openpose", "alphapose", "coco", "csv", "npy", "pmc", "repcount", "deepmimic"];
+        &["auto", "mediapipe", "openpose", "alphapose", "coco", "csv", "npy", "pmc", "repcount", "deepmimic", "pennaction"];
 
     pub fn from_name(s: &str) -> Option<Format> {
         Some(match s.to_ascii_lowercase().as_str() {
@@ -46,6 +48,7 @@ impl Format {
             "pmc" | "sequence" | "pmc-sequence" => Format::Pmc,
             "repcount" => Format::Repcount,
             "deepmimic" => Format::Deepmimic,
+            "pennaction" | "penn" | "penn_action" => Format::Pennaction,
             _ => return None,
         })
     }
@@ -63,6 +66,7 @@ impl Format {
             Format::Pmc => "pmc",
             Format::Repcount => "repcount",
             Format::Deepmimic => "deepmimic",
+            Format::Pennaction => "pennaction",
         }
     }
 }
@@ -102,6 +106,8 @@ pub fn read_input_with(path: &Path, format: Format, opts: &ReadOptions) -> Resul
         Format::Openpose => one(crate::read_openpose(path)?),
         Format::Deepmimic if path.is_dir() => crate::read_deepmimic_dir(path, &opts.camera),
         Format::Deepmimic => one(crate::read_deepmimic(path, &opts.camera)?),
+        Format::Pennaction if path.is_dir() => crate::read_pennaction_dir(path),
+        Format::Pennaction => one(crate::read_pennaction(path)?),
         _ if path.is_dir() => Err(Error::new(path, format!("is a directory, but {format} input is a file"))),
         Format::Mediapipe => one(crate::read_mediapipe_json(path)?),
         Format::Alphapose => one(crate::read_alphapose(path)?),
@@ -124,21 +130,28 @@ pub fn detect_format(path: &Path) -> Result<Format> {
         if !crate::deepmimic::clip_files(path).is_empty() {
             return Ok(Format::Deepmimic);
         }
+        if crate::is_pennaction_dir(path) {
+            return Ok(Format::Pennaction);
+        }
         return Err(Error::new(
             path,
-            "directory holds no recognised frames (no RepCount index, OpenPose *_keypoints.json or DeepMimic clips)",
+            "directory holds no recognised frames (no RepCount index, OpenPose *_keypoints.json, DeepMimic clips or Penn Action .mat files)",
         ));
     }
     let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).unwrap_or_default();
     match ext.as_str() {
         "npy" => return Ok(Format::Npy),
         "csv" => return Ok(Format::Csv),
+        "mat" => return Ok(Format::Pennaction),
         _ => {}
     }
     let bytes = util::read_bytes(path)?;
     let head = bytes.iter().find(|b| !b.is_ascii_whitespace()).copied();
     if bytes.starts_with(b"\x93NUMPY") {
         return Ok(Format::Npy);
+    }
+    if crate::pennaction::looks_like(&bytes) {
+        return Ok(Format::Pennaction);
     }
     if !matches!(head, Some(b'{') | Some(b'[')) {
         if ext == "json" || ext == "txt" {

@@ -16,6 +16,7 @@ pub mod npy;
 pub mod npyseq;
 pub mod openpose;
 pub mod output;
+pub mod pennaction;
 pub mod repcount;
 pub mod seqjson;
 mod util;
@@ -35,6 +36,7 @@ pub use input::{
 pub use mediapipe::read_mediapipe_json;
 pub use npyseq::{read_npy_sequence, read_npy_sequence_with, write_npy};
 pub use openpose::read_openpose;
+pub use pennaction::{is_pennaction_dir, read_pennaction, read_pennaction_dir};
 pub use output::{is_file_output, is_own_temp, DirKind, OutputPlan, Outputs, MODEL_DIR, REPCOUNT_DIR, SEQUENCE_FILES_DIR};
 pub use repcount::{is_repcount_dir, read_repcount, write_repcount};
 pub use seqjson::{read_sequence_json, sequence_json_string, write_item_json, write_sequence_json};

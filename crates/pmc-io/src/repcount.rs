@@ -131,6 +131,13 @@ pub fn write_repcount(dataset: &Dataset, dir: &Path) -> Result<()> {
     };
     let layout = first.sequence.layout();
     let j = layout.num_joints();
+    if Layout::from_num_joints(j) != Some(layout) {
+        // The layout stores no layout name: a reader takes it from the joint count.
+        return Err(Error::new(dir, format!(
+            "a {layout} dataset cannot be stored in the RepCount layout: it would read back as {} (same joint count); map it first (--to-layout common13)",
+            Layout::from_num_joints(j).map(|l| l.name()).unwrap_or("no layout")
+        )));
+    }
     let mut kp: Vec<u16> = Vec::new();
     let mut det: Vec<u8> = Vec::new();
     let mut index = String::from(HEADER);

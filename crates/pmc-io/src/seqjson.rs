@@ -4,7 +4,7 @@ use crate::csv::{space_from_name, space_name};
 use crate::error::{Error, Result};
 use crate::util::{self, Frame, Msg};
 use crate::atomic_write;
-use pmc_motion::{Item, Labels, Layout, Sequence};
+use pmc_motion::{Annotation, Item, Labels, Layout, Sequence};
 use serde_json::Value;
 use std::path::Path;
 
@@ -24,7 +24,7 @@ pub fn read_sequence_json(path: &Path) -> Result<Item> {
 
 pub(crate) fn from_value(v: &Value, path: &Path) -> Result<Item> {
     let (layout, frames, meta) = parse(v).map_err(|m| Error::new(path, m))?;
-    let Meta { space, fps, name, first_frame, image_size, source_format, labels } = meta;
+    let Meta { space, fps, name, first_frame, image_size, source_format, annotation, labels } = meta;
     let mut seq = util::build(path, layout, frames, space, "pmc", first_frame)?.with_fps(fps);
     if let Some(n) = name {
         seq.source.name = n;
@@ -33,6 +33,7 @@ pub(crate) fn from_value(v: &Value, path: &Path) -> Result<Item> {
     if let Some(f) = source_format {
         seq.source.format = f;
     }
+    seq.annotation = annotation;
     if let Some(l) = &labels {
         check_labels(l, seq.num_frames()).map_err(|m| Error::new(path, m))?;
     }
@@ -46,6 +47,7 @@ struct Meta {
     first_frame: usize,
     image_size: Option<[u32; 2]>,
     source_format: Option<String>,
+    annotation: Annotation,
     labels: Option<Labels>,
 }
 
@@ -113,6 +115,12 @@ fn parse(v: &Value) -> Msg<(Layout, Vec<Frame>, Meta)> {
         }
     };
     let source_format = v.get("source_format").and_then(Value::as_str).map(String::from);
+    let text = |key: &str| match v.get(key) {
+        None | Some(Value::Null) => Ok(None),
+        Some(Value::String(s)) => Ok(Some(s.clone())),
+        Some(x) => Err(format!("\"{key}\" must be a string, found {}", util::kind(x))),
+    };
+    let annotation = Annotation { action: text("action")?, view: text("view")? };
     let labels = match v.get("labels") {
         None | Some(Value::Null) => None,
         Some(l) => Some(serde_json::from_value::<Labels>(l.clone()).map_err(|e| format!("bad \"labels\": {e}"))?),
@@ -148,7 +156,7 @@ fn parse(v: &Value) -> Msg<(Layout, Vec<Frame>, Meta)> {
         }
         frames.push((xy, conf));
     }
-    Ok((layout, frames, Meta { space, fps, name, first_frame, image_size, source_format, labels }))
+    Ok((layout, frames, Meta { space, fps, name, first_frame, image_size, source_format, annotation, labels }))
 }
 
 /// The sequence JSON text of a sequence with optional labels (one frame per line).
@@ -167,6 +175,11 @@ pub fn sequence_json_string(seq: &Sequence, labels: Option<&Labels>) -> String {
     }
     if !seq.source.format.is_empty() {
         s.push_str(&format!(", \"source_format\": {}", q(&seq.source.format)));
+    }
+    for (key, value) in [("action", &seq.annotation.action), ("view", &seq.annotation.view)] {
+        if let Some(v) = value {
+            s.push_str(&format!(", \"{key}\": {}", q(v)));
+        }
     }
     if let Some(l) = labels {
         if let Ok(js) = serde_json::to_string(l) {

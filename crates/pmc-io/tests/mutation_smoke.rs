@@ -253,3 +253,86 @@ fn mutated_openpose_and_deepmimic_folders_never_panic() {
         }
     }
 }
+
+/// A MAT-file element: tag, data, padding to 8 bytes.
+fn mat_element(kind: u32, data: &[u8]) -> Vec<u8> {
+    let mut b = [kind.to_le_bytes(), (data.len() as u32).to_le_bytes()].concat();
+    b.extend_from_slice(data);
+    b.resize(b.len().next_multiple_of(8), 0);
+    b
+}
+
+/// A small Penn Action file (2 frames) with its variables stored uncompressed, so mutations reach
+/// the matrix parser and not only the zlib streams: x as uint8, y as double, nframes as uint8.
+fn penn_synthetic() -> Vec<u8> {
+    let var = |name: &str, class: u32, dims: [i32; 2], kind: u32, data: Vec<u8>| {
+        let mut body = mat_element(6, &[class.to_le_bytes(), [0; 4]].concat());
+        body.extend(mat_element(5, &dims.iter().flat_map(|d| d.to_le_bytes()).collect::<Vec<u8>>()));
+        body.extend(mat_element(1, name.as_bytes()));
+        body.extend(mat_element(kind, &data));
+        mat_element(14, &body)
+    };
+    let mut b = b"MATLAB 5.0 MAT-file, Platform: mutation test".to_vec();
+    b.resize(124, b' ');
+    b.extend_from_slice(&[0, 1, b'I', b'M']);
+    b.extend(var("action", 4, [1, 5], 16, b"squat".to_vec()));
+    b.extend(var("pose", 4, [1, 4], 16, b"left".to_vec()));
+    b.extend(var("x", 6, [2, 13], 2, (0..26).map(|i| 20 + i as u8).collect()));
+    b.extend(var("y", 6, [2, 13], 9, (0..26).flat_map(|i| (100.0 + i as f64 * 1.5).to_le_bytes()).collect()));
+    b.extend(var("visibility", 9 | 0x0200, [2, 13], 2, (0..26).map(|i| u8::from(i % 5 != 0)).collect()));
+    b.extend(var("dimensions", 6, [1, 3], 4, [270u16, 480, 2].iter().flat_map(|v| v.to_le_bytes()).collect()));
+    b.extend(var("nframes", 6, [1, 1], 2, vec![2]));
+    b
+}
+
+/// A real MAT-file with every compressed variable inflated and stored as a plain miMATRIX.
+fn penn_inflated(bytes: &[u8]) -> Vec<u8> {
+    let mut out = bytes[..128].to_vec();
+    let mut pos = 128;
+    while pos + 8 <= bytes.len() {
+        let size = u32::from_le_bytes(bytes[pos + 4..pos + 8].try_into().unwrap()) as usize;
+        let mut m = Vec::new();
+        std::io::Read::read_to_end(&mut flate2::read::ZlibDecoder::new(&bytes[pos + 8..pos + 8 + size]), &mut m).unwrap();
+        out.extend(m);
+        pos += 8 + size;
+    }
+    out
+}
+
+#[test]
+fn mutated_pennaction_files_never_panic() {
+    let mut rng = Rng(0x2545_F491_4F6C_DD1D);
+    let tmp = tempfile::tempdir().unwrap();
+    let mut seeds = vec![penn_synthetic()];
+    // The seed must read, or its mutants test nothing.
+    let p = tmp.path().join("seed.mat");
+    std::fs::write(&p, &seeds[0]).unwrap();
+    assert_eq!(pmc_io::read_pennaction(&p).unwrap().num_frames(), 2);
+    if let Some(d) = common::shared("penn_action/labels") {
+        for clip in ["0002", "0115", "1605"] {
+            let b = std::fs::read(d.join(format!("{clip}.mat"))).unwrap();
+            if clip == "0002" {
+                seeds.push(penn_inflated(&b));
+            }
+            seeds.push(b);
+        }
+    }
+    let per_seed = 1200 / seeds.len();
+    for (k, seed) in seeds.iter().enumerate() {
+        let p = tmp.path().join(format!("{k:04}.mat"));
+        for m in 0..per_seed {
+            std::fs::write(&p, mutant(seed, &mut rng)).unwrap();
+            check(pmc_io::read_input(&p, Format::Auto), &p, &format!("penn seed {k} mutant {m}"));
+        }
+    }
+    // A folder of them (labels/ and a mutated index.csv).
+    let dir = tmp.path().join("penn");
+    std::fs::create_dir_all(dir.join("labels")).unwrap();
+    std::fs::write(dir.join("labels/0001.mat"), &seeds[0]).unwrap();
+    let index = b"clip,action,view,num_frames,width,height\n0001,squat,left,2,480,270\n".to_vec();
+    assert!(pmc_io::read_input(&dir, Format::Auto).is_ok());
+    for m in 0..200 {
+        std::fs::write(dir.join("index.csv"), mutant(&index, &mut rng)).unwrap();
+        check(pmc_io::read_input(&dir, Format::Auto), &dir, &format!("penn index mutant {m}"));
+    }
+}

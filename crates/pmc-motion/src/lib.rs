@@ -1,8 +1,9 @@
 //! The motion data model of pmc: the first level of the hierarchy (keypoints).
 //!
-//! * [`Layout`]: skeleton layouts (BlazePose-33, COCO-17, BODY_25, Halpe-26, DeepMimic-16, and the
-//!   common 13-joint subset) with joint names, limbs and name-based mappings.
-//! * [`Sequence`]: T x J x (x, y) with per-joint confidence; missing points are NaN with confidence 0.
+//! * [`Layout`]: skeleton layouts (BlazePose-33, COCO-17, BODY_25, Halpe-26, DeepMimic-16, Penn-13,
+//!   and the common 13-joint subset) with joint names, limbs and name-based mappings.
+//! * [`Sequence`]: T x J x (x, y) with per-joint confidence; missing points are NaN with confidence 0;
+//!   an [`Annotation`] carries a source's clip-level action and camera view.
 //! * [`Dataset`]: labelled sequences (exercise, repetition spans, transcript).
 //! * [`preprocess`]: interpolation of missing joints, smoothing, the canonical 512 frame and its
 //!   inverse, per-frame min-max normalisation.
@@ -27,7 +28,7 @@ mod skeleton;
 pub use dataset::{Dataset, Item, Labels};
 pub use dtw::dtw_path;
 pub use preprocess::{interpolate_missing, to_canonical, CanonicalTransform};
-pub use sequence::{CoordSpace, Sequence, SourceMeta};
+pub use sequence::{Annotation, CoordSpace, Sequence, SourceMeta};
 pub use skeleton::Layout;
 
 /// Errors of the motion data model. Readers wrap them with the file name.

@@ -38,6 +38,25 @@ pub struct SourceMeta {
     pub first_frame: usize,
 }
 
+/// What a source annotates about a whole clip: its action class and camera view (Penn Action's
+/// `action` and `pose`). Not repetition labels: those are [`crate::Labels`], and a clip with an
+/// annotation has no repetition count unless its item has labels too.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Annotation {
+    /// The action of the whole clip (`squat`, `tennis_serve`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub action: Option<String>,
+    /// The coarse camera view (`front`, `back`, `left`, `right`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub view: Option<String>,
+}
+
+impl Annotation {
+    pub fn is_empty(&self) -> bool {
+        self.action.is_none() && self.view.is_none()
+    }
+}
+
 /// A 2D keypoint sequence.
 ///
 /// Positions are stored frame-major (`t * J + j`). A missing detection has NaN position and
@@ -53,6 +72,8 @@ pub struct Sequence {
     pub fps: Option<f64>,
     pub space: CoordSpace,
     pub source: SourceMeta,
+    /// The source's annotation of the whole clip (empty for most formats).
+    pub annotation: Annotation,
 }
 
 impl Sequence {
@@ -102,7 +123,16 @@ impl Sequence {
                 )));
             }
         }
-        Ok(Sequence { layout, num_frames, xy, conf, fps: None, space, source: SourceMeta::default() })
+        Ok(Sequence {
+            layout,
+            num_frames,
+            xy,
+            conf,
+            fps: None,
+            space,
+            source: SourceMeta::default(),
+            annotation: Annotation::default(),
+        })
     }
 
     /// Builds a fully observed sequence (confidence 1 everywhere).
@@ -214,6 +244,7 @@ impl Sequence {
             fps: self.fps,
             space: self.space,
             source,
+            annotation: self.annotation.clone(),
         }
     }
 
@@ -256,6 +287,7 @@ impl Sequence {
         let mut out = Sequence::new(target, xy, conf, self.space)?;
         out.fps = self.fps;
         out.source = self.source.clone();
+        out.annotation = self.annotation.clone();
         Ok(out)
     }
 

@@ -24,6 +24,15 @@ pub enum Layout {
     /// The 13-joint subset every other layout shares (head, shoulders, elbows, wrists, hips, knees, ankles).
     #[serde(rename = "common13")]
     Common13,
+    /// Penn Action's 13 annotated joints, in its order (head first, then right before left).
+    ///
+    /// Its `head` is a point on the head above the nose; mapped to [`Layout::Common13`] it takes
+    /// the `nose` slot as it is, unshifted (the `nose` / `head` alias, as for DeepMimic's head):
+    /// a shift would have to guess a head size per frame, and the common preprocessing
+    /// normalises the body anyway. The same joints as `Common13` in another order, so
+    /// [`Layout::from_num_joints`] never guesses it: a bare 13-joint array is `Common13`.
+    #[serde(rename = "penn13")]
+    Penn13,
 }
 
 const BLAZEPOSE33: [&str; 33] = [
@@ -60,6 +69,10 @@ const COMMON13: [&str; 13] = [
     "nose", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow", "left_wrist",
     "right_wrist", "left_hip", "right_hip", "left_knee", "right_knee", "left_ankle", "right_ankle",
 ];
+const PENN13: [&str; 13] = [
+    "head", "right_shoulder", "left_shoulder", "right_elbow", "left_elbow", "right_wrist",
+    "left_wrist", "right_hip", "left_hip", "right_knee", "left_knee", "right_ankle", "left_ankle",
+];
 
 const BLAZEPOSE33_LIMBS: [(usize, usize); 35] = [
     (0, 1), (1, 2), (2, 3), (3, 7), (0, 4), (4, 5), (5, 6), (6, 8), (9, 10), (11, 12), (11, 13),
@@ -89,19 +102,25 @@ const COMMON13_LIMBS: [(usize, usize); 14] = [
     (0, 1), (0, 2), (1, 2), (1, 3), (3, 5), (2, 4), (4, 6), (1, 7), (2, 8), (7, 8), (7, 9),
     (9, 11), (8, 10), (10, 12),
 ];
+// The bones of COMMON13_LIMBS, on Penn's indices (the test checks they are the same bones).
+const PENN13_LIMBS: [(usize, usize); 14] = [
+    (0, 2), (0, 1), (2, 1), (2, 4), (4, 6), (1, 3), (3, 5), (2, 8), (1, 7), (8, 7), (8, 10),
+    (10, 12), (7, 9), (9, 11),
+];
 
 /// Names that stand for the same body point in different layouts (first is canonical).
 const ALIASES: [(&str, &str); 1] = [("nose", "head")];
 
 impl Layout {
     /// Every layout, in a fixed order.
-    pub const ALL: [Layout; 6] = [
+    pub const ALL: [Layout; 7] = [
         Layout::BlazePose33,
         Layout::Coco17,
         Layout::Body25,
         Layout::Halpe26,
         Layout::DeepMimic16,
         Layout::Common13,
+        Layout::Penn13,
     ];
 
     /// The short name used in files and on the command line (`blazepose33`, `coco17`, ...).
@@ -113,6 +132,7 @@ impl Layout {
             Layout::Halpe26 => "halpe26",
             Layout::DeepMimic16 => "deepmimic16",
             Layout::Common13 => "common13",
+            Layout::Penn13 => "penn13",
         }
     }
 
@@ -125,6 +145,7 @@ impl Layout {
             Layout::Halpe26 => "Halpe-26 (AlphaPose)",
             Layout::DeepMimic16 => "DeepMimic humanoid (16 joints)",
             Layout::Common13 => "common 13-joint subset",
+            Layout::Penn13 => "Penn Action (13 joints)",
         }
     }
 
@@ -138,13 +159,15 @@ impl Layout {
             "halpe26" | "halpe" => Layout::Halpe26,
             "deepmimic16" | "deepmimic" | "humanoid" => Layout::DeepMimic16,
             "common13" | "common" => Layout::Common13,
+            "penn13" | "penn" | "pennaction" => Layout::Penn13,
             _ => return None,
         })
     }
 
-    /// The layout with this many joints, if exactly one has it.
+    /// The layout an array of `n` joints per frame is taken to be, where there is one. Only
+    /// Penn-13 shares a count (13, with `Common13`); it is never guessed: 13 is `Common13`.
     pub fn from_num_joints(n: usize) -> Option<Layout> {
-        Layout::ALL.into_iter().find(|l| l.num_joints() == n)
+        Layout::ALL.into_iter().filter(|l| *l != Layout::Penn13).find(|l| l.num_joints() == n)
     }
 
     /// Joint names in order.
@@ -156,6 +179,7 @@ impl Layout {
             Layout::Halpe26 => &HALPE26,
             Layout::DeepMimic16 => &DEEPMIMIC16,
             Layout::Common13 => &COMMON13,
+            Layout::Penn13 => &PENN13,
         }
     }
 
@@ -168,6 +192,7 @@ impl Layout {
             Layout::Halpe26 => &HALPE26_LIMBS,
             Layout::DeepMimic16 => &DEEPMIMIC16_LIMBS,
             Layout::Common13 => &COMMON13_LIMBS,
+            Layout::Penn13 => &PENN13_LIMBS,
         }
     }
 
@@ -271,7 +296,7 @@ mod tests {
 
     #[test]
     fn mirror_twins_swap_left_and_right_and_are_an_involution() {
-        for l in [Layout::Common13, Layout::BlazePose33, Layout::Coco17] {
+        for l in [Layout::Common13, Layout::BlazePose33, Layout::Coco17, Layout::Penn13] {
             let t = l.mirror_twins();
             assert_eq!(t.len(), l.num_joints());
             assert!((0..t.len()).all(|i| t[t[i]] == i), "{l:?}");
@@ -284,17 +309,39 @@ mod tests {
 
     #[test]
     fn joint_counts_are_distinct_and_limbs_in_range() {
-        let mut counts: Vec<usize> = Layout::ALL.iter().map(|l| l.num_joints()).collect();
+        // Penn-13 is the one layout that shares a count (13, with Common13); it is never guessed.
+        let guessable: Vec<Layout> = Layout::ALL.into_iter().filter(|l| *l != Layout::Penn13).collect();
+        let mut counts: Vec<usize> = guessable.iter().map(|l| l.num_joints()).collect();
         counts.sort();
         counts.dedup();
-        assert_eq!(counts.len(), Layout::ALL.len());
+        assert_eq!(counts.len(), guessable.len());
         for l in Layout::ALL {
             for &(a, b) in l.limbs() {
                 assert!(a < l.num_joints() && b < l.num_joints() && a != b, "{l}");
             }
             assert_eq!(Layout::from_name(l.name()), Some(l));
-            assert_eq!(Layout::from_num_joints(l.num_joints()), Some(l));
+            let guess = if l == Layout::Penn13 { Layout::Common13 } else { l };
+            assert_eq!(Layout::from_num_joints(l.num_joints()), Some(guess));
         }
+    }
+
+    #[test]
+    fn penn13_is_common13_reordered_with_head_on_the_nose() {
+        assert_eq!(Layout::Penn13.num_joints(), 13);
+        let m = Layout::Penn13.mapping_to(Layout::Common13).unwrap();
+        // common13's nose is Penn's head (0); then Penn lists right before left.
+        assert_eq!(m, vec![0, 2, 1, 4, 3, 6, 5, 8, 7, 10, 9, 12, 11]);
+        let back = Layout::Common13.mapping_to(Layout::Penn13).unwrap();
+        assert!((0..13).all(|k| m[back[k]] == k));
+        // Penn's limbs are Common13's bones, index for index through the mapping.
+        let mut penn: Vec<(usize, usize)> =
+            Layout::Penn13.limbs().iter().map(|&(a, b)| (back[a].min(back[b]), back[a].max(back[b]))).collect();
+        let mut common: Vec<(usize, usize)> = Layout::Common13.limbs().iter().map(|&(a, b)| (a.min(b), a.max(b))).collect();
+        penn.sort();
+        common.sort();
+        assert_eq!(penn, common);
+        assert_eq!(Layout::Penn13.head_joints(), vec![0]);
+        assert_eq!(Layout::Penn13.hip_joints(), vec![8, 7]);
     }
 
     #[test]
