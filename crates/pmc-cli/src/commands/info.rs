@@ -41,6 +41,13 @@ pub fn run(a: Args) -> Result<()> {
     let labelled = ds.items.iter().filter(|i| i.labels.is_some()).count();
     let reps: usize = ds.items.iter().filter_map(|i| i.labels.as_ref()).map(|l| l.count).sum();
     let missing_pct = if joints_total > 0 { 100.0 * missing as f64 / joints_total as f64 } else { 0.0 };
+    // Clip-level action annotations (Penn Action): clips per action, in name order.
+    let mut actions = std::collections::BTreeMap::<String, usize>::new();
+    for i in &ds.items {
+        if let Some(act) = &i.sequence.annotation.action {
+            *actions.entry(act.clone()).or_default() += 1;
+        }
+    }
     if a.json {
         let per: Vec<serde_json::Value> = ds
             .items
@@ -51,6 +58,7 @@ pub fn run(a: Args) -> Result<()> {
                     "name": s.source.name, "num_frames": s.num_frames(), "num_joints": s.num_joints(),
                     "layout": s.layout().name(), "fps": s.fps, "missing_fraction": s.missing_fraction(),
                     "transcript": i.labels.as_ref().map(|l| l.transcript.clone()),
+                    "action": s.annotation.action, "view": s.annotation.view,
                 })
             })
             .collect();
@@ -58,7 +66,7 @@ pub fn run(a: Args) -> Result<()> {
             "input": a.input.display().to_string(), "sequences": ds.len(), "frames": total,
             "layouts": layouts, "missing_percent": missing_pct, "undetected_frames": undetected,
             "labelled_sequences": labelled, "repetitions": reps, "concepts": ds.concepts(),
-            "per_sequence": per,
+            "actions": actions, "per_sequence": per,
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
@@ -82,10 +90,21 @@ pub fn run(a: Args) -> Result<()> {
     if labelled > 0 {
         println!("  labels      {labelled} sequences, {reps} repetitions of {}", ds.concepts().join(", "));
     }
+    if !actions.is_empty() {
+        let list: Vec<String> = actions.iter().map(|(act, n)| format!("{act} {n}")).collect();
+        let clips: usize = actions.values().sum();
+        println!("  actions     {clips} clip{}: {}", if clips == 1 { "" } else { "s" }, list.join(", "));
+    }
     if a.per_sequence || ds.len() == 1 {
         for (k, i) in ds.items.iter().enumerate() {
             let s = &i.sequence;
-            let t = i.labels.as_ref().map(|l| l.transcript.as_str()).unwrap_or("-");
+            let annotated = match (&s.annotation.action, &s.annotation.view) {
+                (Some(act), Some(view)) => format!("{act} ({view} view)"),
+                (Some(act), None) => act.clone(),
+                (None, Some(view)) => format!("({view} view)"),
+                (None, None) => "-".to_string(),
+            };
+            let t = i.labels.as_ref().map(|l| l.transcript.clone()).unwrap_or(annotated);
             println!(
                 "  [{k:>3}] {:<24} {:>6} frames  {:>5.1}% missing  {t}",
                 s.source.name,

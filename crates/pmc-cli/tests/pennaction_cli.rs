@@ -1,0 +1,59 @@
+//! `pmc info` and `pmc convert` on Penn Action's real annotation files (skipped with a printed
+//! reason where `../shared/data/penn_action` is absent).
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn penn() -> Option<PathBuf> {
+    let d = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/penn_action");
+    if d.join("labels").is_dir() {
+        Some(d)
+    } else {
+        eprintln!("skipped: {} not found", d.display());
+        None
+    }
+}
+
+fn pmc(args: &[&str]) -> (bool, String, String) {
+    let bin = std::env::var_os("PMC_TEST_BIN").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_pmc")));
+    let o = Command::new(bin).args(args).output().unwrap();
+    (o.status.success(), String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+#[test]
+fn info_lists_the_clips_per_action_and_each_clips_view() {
+    let Some(d) = penn() else { return };
+    let (ok, out, err) = pmc(&["info", d.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(out.contains("sequences   1258"), "{out}");
+    assert!(out.contains("layout      Penn Action (13 joints)"), "{out}");
+    assert!(out.contains("actions     1258 clips: baseball_pitch 104, baseball_swing 115, bench_press 69,"), "{out}");
+    let one = d.join("labels/0002.mat");
+    let (ok, out, err) = pmc(&["info", one.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(out.contains("80 frames") && out.contains("baseball_pitch (back view)"), "{out}");
+    let (ok, out, err) = pmc(&["info", one.to_str().unwrap(), "--json"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["per_sequence"][0]["action"], "baseball_pitch");
+    assert_eq!(v["per_sequence"][0]["view"], "back");
+    assert_eq!(v["actions"]["baseball_pitch"], 1);
+}
+
+#[test]
+fn convert_keeps_the_action_and_view_in_pmc_json() {
+    let Some(d) = penn() else { return };
+    let out = std::env::temp_dir().join(format!("pmc-penn-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&out).unwrap();
+    let json = out.join("0002.json");
+    let (ok, _, err) = pmc(&["convert", d.join("labels/0002.mat").to_str().unwrap(), "-o", json.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["layout"], "penn13");
+    assert_eq!(v["action"], "baseball_pitch");
+    assert_eq!(v["view"], "back");
+    let (ok, out_info, err) = pmc(&["info", json.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(out_info.contains("baseball_pitch (back view)"), "{out_info}");
+    let _ = std::fs::remove_dir_all(&out);
+}
