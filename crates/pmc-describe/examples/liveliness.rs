@@ -1,9 +1,10 @@
 //! Distribution of the still / non-body gate's statistics ([`pmc_describe::features::liveliness`])
 //! on real datasets and on made-up inputs, to place its thresholds.
 //!
-//! `cargo run --release -p pmc-describe --example liveliness -- ../shared/data/repcount_dev ../shared/data/repcount_dev_mix`
+//! `cargo run --release -p pmc-describe --example liveliness -- ../shared/data/repcount_dev ../shared/data/repcount_dev_mix ../shared/data/penn_action`
+//! (the sequences of a real dataset that the gate stops are listed by name)
 
-use pmc_describe::features::{liveliness, prepare, MAX_JERKINESS, MIN_MOVEMENT};
+use pmc_describe::features::{liveliness, not_a_moving_body, prepare, MAX_JERKINESS, MIN_MOVEMENT};
 use pmc_motion::{CoordSpace, Layout, Sequence};
 use rand::{Rng, SeedableRng};
 
@@ -29,6 +30,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 Ok(prep) => {
                     let l = liveliness(&prep);
                     v.push((l.movement, l.jerkiness));
+                    if let Some(why) = not_a_moving_body(&prep) {
+                        let a = &item.sequence.annotation;
+                        let what = [a.action.as_deref(), a.view.as_deref()].into_iter().flatten().collect::<Vec<_>>().join(", ");
+                        println!("  {} ({} frames{}{what}): gated: {why}", item.sequence.source.name, item.sequence.num_frames(), if what.is_empty() { "" } else { ", " });
+                    }
                 }
                 Err(e) => println!("  {}: not prepared: {e}", item.sequence.source.name),
             }

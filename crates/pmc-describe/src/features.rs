@@ -41,22 +41,30 @@ pub fn prepare(seq: &Sequence) -> Result<Sequence, DescribeError> {
 }
 
 /// How much a prepared sequence moves and how much like a body: the gate that keeps a still or
-/// non-human input from being described as repetitions.
+/// non-human input from being described as repetitions. Both look at the joints that move most,
+/// because in many motions only a limb moves (a bench press or a push-up seen from the side
+/// moves the arms, strumming a guitar one hand).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Liveliness {
-    /// Median over joints of the spread over time of the joint's position (root of the summed
-    /// per-axis variances), canonical units (the body's extent is about 400).
+    /// The largest spread over time of a joint's position (root of the summed per-axis
+    /// variances), canonical units (the body's extent is about 400).
     pub movement: f64,
-    /// Median over joints of the root-mean-square frame-to-frame step over the spread: a body's
-    /// joints move smoothly (small), independent random points jump (about 1.4).
+    /// Median over the [`MOVING_JOINTS`] most moving joints of the root-mean-square
+    /// frame-to-frame step over the joint's spread: a body's joints move smoothly (small),
+    /// independent random points jump (about 1.4).
     pub jerkiness: f64,
 }
 
-/// Below this movement a sequence is still. On RepCount the least moving sequence has 17 and
-/// a still pose with +-2 px of detection jitter about 3 (`examples/liveliness.rs`).
+/// How many of the most moving joints the jerkiness looks at: 3 of 13, so one fast joint (a
+/// racket arm's wrist in a single swing) does not decide it alone.
+pub const MOVING_JOINTS: usize = 3;
+/// Below this movement a sequence is still. On RepCount the least moving sequence has 33; on
+/// Penn Action's 1258 training clips 4 have less (one annotated with every joint fixed, three
+/// guitar strums whose hand barely moves); a still pose with +-2 px of detection jitter has
+/// at most 3.5 (`examples/liveliness.rs`).
 pub const MIN_MOVEMENT: f64 = 5.0;
-/// Above this jerkiness a sequence is not a body. See `examples/liveliness.rs` for RepCount's
-/// distribution and uniform noise.
+/// Above this jerkiness a sequence is not a body: RepCount's and Penn Action's sequences have at
+/// most 1.12, uniform noise and a still pose's jitter at least 1.38 (`examples/liveliness.rs`).
 pub const MAX_JERKINESS: f64 = 1.3;
 
 /// [`Liveliness`] of a prepared sequence ([`prepare`]: gap-free, canonical).
@@ -65,12 +73,9 @@ pub fn liveliness(prep: &Sequence) -> Liveliness {
     if t_n < 2 || j_n == 0 {
         return Liveliness { movement: 0.0, jerkiness: 0.0 };
     }
-    let median = |mut v: Vec<f64>| -> f64 {
-        v.sort_by(|a, b| a.total_cmp(b));
-        v[v.len() / 2]
-    };
     let n = t_n as f64;
-    let (mut spread, mut jerk) = (Vec::with_capacity(j_n), Vec::with_capacity(j_n));
+    // (spread, jerkiness) per joint.
+    let mut joints: Vec<(f64, f64)> = Vec::with_capacity(j_n);
     for j in 0..j_n {
         let (mut m, mut q, mut step) = ([0.0f64; 2], [0.0f64; 2], 0.0f64);
         for t in 0..t_n {
@@ -85,10 +90,14 @@ pub fn liveliness(prep: &Sequence) -> Liveliness {
             }
         }
         let s = (0..2).map(|a| (q[a] / n - (m[a] / n).powi(2)).max(0.0)).sum::<f64>().sqrt();
-        spread.push(s);
-        jerk.push(if s > 1e-9 { (step / (n - 1.0)).sqrt() / s } else { 0.0 });
+        joints.push((s, if s > 1e-9 { (step / (n - 1.0)).sqrt() / s } else { 0.0 }));
     }
-    Liveliness { movement: median(spread), jerkiness: median(jerk) }
+    // Most moving first; ties (and NaN, which a prepared sequence has none of) in joint order.
+    joints.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let top = &joints[..MOVING_JOINTS.min(j_n)];
+    let mut jerk: Vec<f64> = top.iter().map(|p| p.1).collect();
+    jerk.sort_by(|a, b| a.total_cmp(b));
+    Liveliness { movement: joints[0].0, jerkiness: jerk[jerk.len() / 2] }
 }
 
 /// Why a prepared sequence is not described at all (`None`: it is a moving body): still
@@ -96,7 +105,7 @@ pub fn liveliness(prep: &Sequence) -> Liveliness {
 pub fn not_a_moving_body(prep: &Sequence) -> Option<String> {
     let l = liveliness(prep);
     if !(l.movement >= MIN_MOVEMENT) {
-        return Some(format!("no movement (joints move {:.1} canonical units, less than {MIN_MOVEMENT})", l.movement));
+        return Some(format!("no movement (its most moving joint moves {:.1} canonical units, less than {MIN_MOVEMENT})", l.movement));
     }
     if !(l.jerkiness <= MAX_JERKINESS) {
         return Some(format!(
