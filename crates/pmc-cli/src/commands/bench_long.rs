@@ -34,22 +34,37 @@ pub fn run_all(dataset: &Option<PathBuf>, model: &Option<PathBuf>) -> Result<()>
     Ok(())
 }
 
-/// One sequence of `frames` frames, BlazePose-33 like RepCount's: its videos one after another,
-/// over and over (simulated motion when the dataset is absent), built in place so the input
-/// itself takes 20 bytes per joint and frame.
-fn long_sequence(frames: usize, dataset: &Option<PathBuf>) -> Result<(Sequence, String)> {
-    let given = dataset.is_some();
+/// The benchmark input of `pmc bench describe` and `pmc bench long`: one sequence of `frames`
+/// frames made of a RepCount dataset's videos (those at least half detected) one after another,
+/// over and over, or of one simulated sequence repeated where the default dataset is absent (an
+/// explicitly given `dataset` must be one). Built in place, so the input itself takes 20 bytes
+/// per joint and frame. Returns the sequence and the dataset it came from (`None`: simulated).
+pub fn bench_sequence(frames: usize, dataset: &Option<PathBuf>) -> Result<(Sequence, Option<PathBuf>)> {
     let dir = dataset.clone().unwrap_or_else(|| PathBuf::from("../shared/data/repcount_dev"));
-    let (videos, what): (Vec<Sequence>, String) = if pmc_io::is_repcount_dir(&dir) {
+    let real = pmc_io::is_repcount_dir(&dir);
+    if dataset.is_some() && !real {
+        let why = if !dir.exists() {
+            "no such file or directory"
+        } else if !dir.is_dir() {
+            "not a directory"
+        } else {
+            "not a RepCount dataset"
+        };
+        anyhow::bail!(
+            "{}: {why} (pmc bench needs a RepCount-layout dataset with {} and {}; omit DATASET to benchmark simulated data)",
+            dir.display(),
+            pmc_io::repcount::KEYPOINTS_FILE,
+            pmc_io::repcount::INDEX_FILE
+        );
+    }
+    let videos: Vec<Sequence> = if real {
         let ds = pmc_io::read_repcount(&dir)?;
-        let v: Vec<Sequence> = ds.items.into_iter().map(|i| i.sequence).filter(|s| s.missing_fraction() < 0.5).collect();
-        (v, format!("{} videos, repeated", dir.display()))
+        ds.items.into_iter().map(|i| i.sequence).filter(|s| s.missing_fraction() < 0.5).collect()
     } else {
-        anyhow::ensure!(!given, "{}: not a RepCount dataset", dir.display());
         use rand::SeedableRng;
         let prog: Vec<(String, usize)> = vec![("jump_jack".into(), 12), ("squat".into(), 12), ("push_up".into(), 12)];
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-        (vec![pmc_sim::simulate_sequence(&prog, &pmc_sim::SimConfig::default(), &mut rng)?.0], "simulated (dataset not found), repeated".into())
+        vec![pmc_sim::simulate_sequence(&prog, &pmc_sim::SimConfig::default(), &mut rng)?.0]
     };
     anyhow::ensure!(!videos.is_empty(), "{}: no usable video", dir.display());
     let first = &videos[0];
@@ -66,9 +81,8 @@ fn long_sequence(frames: usize, dataset: &Option<PathBuf>) -> Result<(Sequence, 
             }
         }
     }
-    let mut s = Sequence::new(first.layout(), xy, conf, first.space)?.with_fps(first.fps);
-    s.source.name = format!("long{frames}");
-    Ok((s, what))
+    let s = Sequence::new(first.layout(), xy, conf, first.space)?.with_fps(first.fps);
+    Ok((s, real.then_some(dir)))
 }
 
 /// Peak resident memory (VmHWM) in KiB, from /proc/self/status.
@@ -82,7 +96,12 @@ pub fn peak_rss_kib() -> Option<u64> {
 /// the time, the peak memory of the whole process (input included) and the program's size.
 pub fn run_one(frames: usize, dataset: &Option<PathBuf>, model: &Option<PathBuf>) -> Result<()> {
     let model = super::describe::load_model(model)?;
-    let (seq, what) = long_sequence(frames, dataset)?;
+    let (mut seq, from) = bench_sequence(frames, dataset)?;
+    seq.source.name = format!("long{frames}");
+    let what = match from {
+        Some(dir) => format!("{} videos, repeated", dir.display()),
+        None => "simulated (dataset not found), repeated".to_string(),
+    };
     let input_mib = (seq.positions().len() * 16 + seq.confidences().len() * 4) as f64 / (1024.0 * 1024.0);
     let t0 = Instant::now();
     let d = Describer::new(&model).describe(&seq)?;

@@ -152,44 +152,11 @@ pub fn run(a: Args) -> Result<()> {
 /// phase counter on every block).
 pub fn bench(dataset: Option<PathBuf>, model: Option<PathBuf>, repeat: usize) -> Result<()> {
     const FRAMES: usize = 1800;
-    // An explicitly given dataset must be one; only the absent default falls back to simulated data.
-    let given = dataset.is_some();
-    let dir = dataset.unwrap_or_else(|| PathBuf::from("../shared/data/repcount_dev"));
-    if given && !pmc_io::is_repcount_dir(&dir) {
-        let why = if !dir.exists() {
-            "no such file or directory"
-        } else if !dir.is_dir() {
-            "not a directory"
-        } else {
-            "not a RepCount dataset"
-        };
-        anyhow::bail!(
-            "{}: {why} (bench describe needs a RepCount-layout dataset with {} and {}; omit DATASET to benchmark simulated data)",
-            dir.display(),
-            pmc_io::repcount::KEYPOINTS_FILE,
-            pmc_io::repcount::INDEX_FILE
-        );
-    }
-    let (mut seq, what) = if pmc_io::is_repcount_dir(&dir) {
-        let ds = pmc_io::read_repcount(&dir)?;
-        let mut it = ds.items.iter().filter(|i| i.sequence.missing_fraction() < 0.5).cycle();
-        let mut s = it.next().context("empty dataset")?.sequence.clone();
-        while s.num_frames() < FRAMES {
-            s.concat(&it.next().context("empty dataset")?.sequence)?;
-        }
-        (s, format!("{} videos concatenated", dir.display()))
-    } else {
-        use rand::SeedableRng;
-        let prog: Vec<(String, usize)> = vec![("jump_jack".into(), 12), ("squat".into(), 12), ("push_up".into(), 12)];
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-        let mut s = pmc_sim::simulate_sequence(&prog, &pmc_sim::SimConfig::default(), &mut rng)?.0;
-        while s.num_frames() < FRAMES {
-            let more = s.clone();
-            s.concat(&more)?;
-        }
-        (s, "simulated (dataset not found)".to_string())
+    let (mut seq, from) = super::bench_long::bench_sequence(FRAMES, &dataset)?;
+    let what = match from {
+        Some(dir) => format!("{} videos concatenated", dir.display()),
+        None => "simulated (dataset not found)".to_string(),
     };
-    seq = seq.slice(0, FRAMES);
     seq.source.name = "bench1800".into();
     let path = std::env::temp_dir().join(format!("pmc-bench-describe-{}.npy", std::process::id()));
     pmc_io::write_npy(&seq, &path)?;
