@@ -13,7 +13,7 @@
 
 use crate::error::{Error, Result};
 use crate::util::{self, Msg};
-use pmc_motion::{CoordSpace, Dataset, Item, Layout, Sequence};
+use pmc_motion::{CoordSpace, Dataset, Layout, Sequence};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
@@ -400,14 +400,5 @@ pub fn read_deepmimic_dir(dir: &Path, camera: &Camera) -> Result<Dataset> {
     if files.is_empty() {
         return Err(Error::new(dir, "directory holds no DeepMimic clips (humanoid3d_*.txt or *_joints3d.json)"));
     }
-    let mut items: Vec<Item> = Vec::with_capacity(files.len());
-    for f in &files {
-        let sequence = read_deepmimic(f, camera)?;
-        if let Some(i) = items.iter().position(|it| it.sequence.source.name == sequence.source.name) {
-            let other = files[i].file_name().unwrap_or_default().to_string_lossy();
-            return Err(Error::new(f, format!("clip name '{}' is also that of {other} (names must be unique)", sequence.source.name)));
-        }
-        items.push(Item { sequence, labels: None });
-    }
-    Ok(Dataset { items })
+    Ok(Dataset { items: util::read_clips(&files, |f| read_deepmimic(f, camera))? })
 }

@@ -112,16 +112,7 @@ pub fn read_pennaction_dir(dir: &Path) -> Result<Dataset> {
     }
     let labels = labels_dir(dir)
         .ok_or_else(|| Error::new(dir, format!("holds no Penn Action annotation files ({LABELS_DIR}/*.mat or *.mat)")))?;
-    let mut items: Vec<Item> = Vec::new();
-    let mut seen: HashMap<String, PathBuf> = HashMap::new();
-    for f in mat_files(&labels) {
-        let sequence = read_pennaction(&f)?;
-        if let Some(other) = seen.insert(sequence.source.name.clone(), f.clone()) {
-            let other = other.file_name().unwrap_or_default().to_string_lossy().into_owned();
-            return Err(Error::new(&f, format!("clip name '{}' is also that of {other} (names must be unique)", sequence.source.name)));
-        }
-        items.push(Item { sequence, labels: None });
-    }
+    let items = crate::util::read_clips(&mat_files(&labels), read_pennaction)?;
     let index = [dir.join(INDEX_FILE), labels.join(INDEX_FILE)].into_iter().find(|p| p.is_file());
     if let Some(index) = index {
         check_index(&index, &items)?;

@@ -1,9 +1,9 @@
 //! Helpers shared by the readers: JSON access with clear messages, point validation, frame assembly.
 
 use crate::error::{Error, Result};
-use pmc_motion::{CoordSpace, Layout, Sequence, SourceMeta};
+use pmc_motion::{CoordSpace, Item, Layout, Sequence, SourceMeta};
 use serde_json::Value;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Plain-message result used inside readers; the file name is added at the boundary.
 pub(crate) type Msg<T> = std::result::Result<T, String>;
@@ -242,4 +242,21 @@ pub(crate) fn image_number(v: &Value) -> Option<i64> {
     let s = v.as_str()?;
     let stem = s.rsplit_once('.').map(|(a, _)| a).unwrap_or(s);
     trailing_number(stem)
+}
+
+/// Reads every clip file of a folder with `read`, as unlabelled items in the files' order; a clip
+/// whose name another file already gave is refused (the error names both files).
+pub(crate) fn read_clips(files: &[PathBuf], mut read: impl FnMut(&Path) -> Result<Sequence>) -> Result<Vec<Item>> {
+    let mut items: Vec<Item> = Vec::with_capacity(files.len());
+    let mut seen: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
+    for (k, f) in files.iter().enumerate() {
+        let sequence = read(f)?;
+        if let Some(&i) = seen.get(&sequence.source.name) {
+            let other = files[i].file_name().unwrap_or_default().to_string_lossy();
+            return Err(Error::new(f, format!("clip name '{}' is also that of {other} (names must be unique)", sequence.source.name)));
+        }
+        seen.insert(sequence.source.name.clone(), k);
+        items.push(Item { sequence, labels: None });
+    }
+    Ok(items)
 }
