@@ -202,6 +202,11 @@ impl OutputKind {
     pub fn from_path(path: &Path) -> Option<OutputKind> {
         Self::from_extension(path.extension()?.to_str()?)
     }
+
+    /// The kind for a path's extension, or the error naming the path and the known extensions.
+    pub fn of(path: &Path) -> Result<OutputKind> {
+        Self::from_path(path).ok_or_else(|| Error::new(path, "unknown output extension (use .json, .csv or .npy)"))
+    }
     pub fn from_extension(ext: &str) -> Option<OutputKind> {
         match ext.to_ascii_lowercase().as_str() {
             "json" => Some(OutputKind::Json),
@@ -222,12 +227,7 @@ impl OutputKind {
 /// Writes a sequence, choosing the format by extension: `.json` (pmc sequence JSON), `.csv` or
 /// `.npy` (float32 canonical). Atomic: a failure leaves no half-written file.
 pub fn write_output(seq: &Sequence, path: &Path) -> Result<()> {
-    match OutputKind::from_path(path) {
-        Some(OutputKind::Json) => crate::write_sequence_json(seq, path),
-        Some(OutputKind::Csv) => crate::write_csv(seq, path),
-        Some(OutputKind::Npy) => crate::write_npy(seq, path),
-        None => Err(Error::new(path, "unknown output extension (use .json, .csv or .npy)")),
-    }
+    write_output_as(seq, OutputKind::of(path)?, path)
 }
 
 /// Writes a sequence as `kind`, whatever the extension of `path` (a temporary of an

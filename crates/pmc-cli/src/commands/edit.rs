@@ -147,7 +147,7 @@ pub fn run(a: Args) -> Result<()> {
     a.limit.check("the edited program makes", out.program.num_frames as f64, false)?;
     let mut after = out.sequence()?;
     after.source.name = format!("{name} (edited)");
-    let kind = pmc_io::OutputKind::from_path(&a.output).ok_or_else(|| anyhow!("{}: unknown output extension", a.output.display()))?;
+    let kind = pmc_io::OutputKind::of(&a.output)?;
     pmc_io::write_output_as(&after, kind, outputs.temp(&a.output)).map_err(|e| named(&e))?;
     let kept = out.repetitions.iter().filter(|r| r.real).count();
     println!("old program: {old}");

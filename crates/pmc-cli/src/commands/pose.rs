@@ -124,7 +124,7 @@ pub fn run(a: Args) -> Result<()> {
         .inputs(opts.model_dir.as_deref())
         .file(output, pmc_io::OutputKind::EXTENSIONS)
         .prepare()?;
-    let kind = pmc_io::OutputKind::from_path(output).ok_or_else(|| anyhow!("{}: unknown output extension", output.display()))?;
+    let kind = pmc_io::OutputKind::of(output)?;
     let bar = super::progress::bar("pose", 0, "frames");
     let mut progress = |done: usize, total: Option<usize>| {
         if let Some(t) = total {

@@ -168,7 +168,7 @@ pub fn run(a: Args) -> Result<()> {
     a.limit.check("the program makes", s.program.num_frames as f64, false)?;
     let mut seq = s.sequence()?;
     seq.source.name = program.to_string();
-    let kind = pmc_io::OutputKind::from_path(&a.output).ok_or_else(|| anyhow!("{}: unknown output extension", a.output.display()))?;
+    let kind = pmc_io::OutputKind::of(&a.output)?;
     pmc_io::write_output_as(&seq, kind, outputs.temp(&a.output)).map_err(|e| anyhow!(outputs.message(e)))?;
     if let Some(g) = &a.gif {
         render_gif(&seq, &s.repetitions, |r| r.concept.clone(), outputs.temp(g)).map_err(|e| anyhow!(outputs.message(e)))?;
