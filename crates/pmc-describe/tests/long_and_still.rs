@@ -3,7 +3,7 @@
 //! Release mode, bundled model and sample.
 
 use pmc_describe::{Describer, Model};
-use pmc_motion::{CoordSpace, Layout, Sequence};
+use pmc_motion::{CoordSpace, Sequence};
 use rand::{Rng, SeedableRng};
 use std::path::PathBuf;
 
