@@ -165,6 +165,52 @@ pub fn ctc_loss(logits: &[f32], t: usize, v: usize, labels: &[usize]) -> Result<
     Ok((-log_p, grad))
 }
 
+/// The loss `-ln p(c+ | lattice)` of a clip label without a count, "one or more repetitions of
+/// `label`", and its gradient with respect to the logits (T x V).
+///
+/// The paths that collapse to c, cc, ccc, ... are exactly those over {blank, c} with at least one
+/// c, so p = prod_r (y_r(blank) + y_r(c)) - prod_r y_r(blank) in closed form; the posterior of c
+/// at position r is y_r(c) / (y_r(blank) + y_r(c)) * A / p and that of blank the rest, with
+/// A = prod_r (y_r(blank) + y_r(c)).
+pub fn ctc_loss_one_or_more(logits: &[f32], t: usize, v: usize, label: usize) -> Result<(f64, Vec<f64>), DescribeError> {
+    check_lattice(logits, t, v)?;
+    check_labels(&[label], v)?;
+    let lp = log_softmax(logits, t, v);
+    // ln(y_b + y_c) per position, ln A, and ln s_r = ln(y_c / (y_b + y_c)).
+    let both: Vec<f64> = (0..t).map(|r| log_add(lp[r * v + BLANK], lp[r * v + label])).collect();
+    let log_a: f64 = both.iter().sum();
+    let log_s: Vec<f64> = (0..t).map(|r| lp[r * v + label] - both[r]).collect();
+    // p = A (1 - prod_r (1 - s_r)). With L = sum_r ln(1 - s_r): ln p = ln A + ln(-expm1(L));
+    // where every s_r is tiny L rounds to 0, and 1 - prod (1 - s_r) = sum_r s_r to first order
+    // (relative error below the sum, here under 1e-12), taken in log space.
+    let l: f64 = log_s.iter().map(|&ls| (-ls.exp()).ln_1p()).sum();
+    let log_p = if l < -1e-12 {
+        log_a + (-l.exp_m1()).ln()
+    } else {
+        log_a + log_s.iter().fold(f64::NEG_INFINITY, |acc, &x| log_add(acc, x))
+    };
+    if !log_p.is_finite() {
+        return Err(DescribeError::Infeasible { positions: t, needed: 1 });
+    }
+    let mut grad = vec![0.0; t * v];
+    for r in 0..t {
+        // Posterior of c at r: s_r A / p, in log space (A / p can overflow where p is tiny).
+        let post_c = (log_s[r] + log_a - log_p).exp().min(1.0);
+        for k in 0..v {
+            let y = lp[r * v + k].exp();
+            let post = if k == label {
+                post_c
+            } else if k == BLANK {
+                1.0 - post_c
+            } else {
+                0.0
+            };
+            grad[r * v + k] = y - post;
+        }
+    }
+    Ok((-log_p, grad))
+}
+
 /// Collapses a path: merges repeats, then drops blanks.
 pub fn collapse(path: &[usize]) -> Vec<usize> {
     let mut out = Vec::new();
@@ -411,6 +457,49 @@ mod tests {
             let (p, _, _) = brute(&z, t, v, labels);
             assert!((loss - (-p.ln())).abs() < 1e-9, "case {i}: {loss} vs {}", -p.ln());
         }
+    }
+
+    #[test]
+    fn one_or_more_matches_brute_force() {
+        // p(c+) is the sum over every count n >= 1 of p(c^n); c^n needs 2n - 1 positions.
+        for (i, &(t, v, c)) in [(1usize, 2usize, 1usize), (3, 2, 1), (4, 3, 2), (5, 3, 1), (6, 4, 3)].iter().enumerate() {
+            let z = random_logits(t, v, 100 + i as u64);
+            let (loss, grad) = ctc_loss_one_or_more(&z, t, v, c).unwrap();
+            let p: f64 = (1..=t.div_ceil(2)).map(|n| brute(&z, t, v, &vec![c; n]).0).sum();
+            assert!((loss - (-p.ln())).abs() < 1e-9, "case {i}: {loss} vs {}", -p.ln());
+            // Gradient against central differences of the loss.
+            for k in 0..t * v {
+                let h = 1e-3f32;
+                let mut zp = z.clone();
+                zp[k] += h;
+                let mut zm = z.clone();
+                zm[k] -= h;
+                let lp = ctc_loss_one_or_more(&zp, t, v, c).unwrap().0;
+                let lm = ctc_loss_one_or_more(&zm, t, v, c).unwrap().0;
+                let fd = (lp - lm) / (2.0 * h as f64);
+                assert!((fd - grad[k]).abs() < 1e-3, "case {i}, logit {k}: {fd} vs {}", grad[k]);
+            }
+        }
+        // A lattice that is surely blank everywhere has p = 0 only in the limit: still finite.
+        let mut z = vec![0.0f32; 3 * 3];
+        for r in 0..3 {
+            z[r * 3] = 30.0;
+        }
+        assert!(ctc_loss_one_or_more(&z, 3, 3, 1).unwrap().0.is_finite());
+        // Far beyond f64's range of probabilities (y_c about e^-2000 everywhere): the loss is
+        // finite (about 2000 - ln 3) and the gradient pulls c up at every position.
+        let mut z = vec![0.0f32; 3 * 3];
+        for r in 0..3 {
+            z[r * 3] = 1000.0;
+            z[r * 3 + 1] = -1000.0;
+        }
+        let (loss, g) = ctc_loss_one_or_more(&z, 3, 3, 1).unwrap();
+        assert!((loss - (2000.0 - 3f64.ln())).abs() < 1e-6, "{loss}");
+        for r in 0..3 {
+            assert!((g[r * 3 + 1] + 1.0 / 3.0).abs() < 1e-9 && g.iter().all(|x| x.is_finite()), "{g:?}");
+        }
+        assert!(ctc_loss_one_or_more(&z, 3, 3, 0).is_err());
+        assert!(ctc_loss_one_or_more(&z, 3, 3, 3).is_err());
     }
 
     #[test]

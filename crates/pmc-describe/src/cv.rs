@@ -189,6 +189,60 @@ fn pose_stats(s: &Sequence) -> Vec<f64> {
 }
 
 
+/// Per held-out clip-labelled video: (its clip label, the description's top-1 concept: the one
+/// with most repetitions, `nothing` for an empty program).
+#[derive(Default)]
+struct ClipAcc {
+    pairs: Vec<(String, String)>,
+}
+
+/// The label given to a clip whose program is empty.
+pub const NOTHING: &str = "nothing";
+
+fn eval_clips(describer: &Describer, held: &[&(Sequence, Labels)], acc: &mut ClipAcc) -> Result<(), DescribeError> {
+    for (s, l) in held {
+        let d = describer.describe_prepared(s)?;
+        acc.pairs.push((l.exercise.clone(), majority(&d.tokens()).unwrap_or_else(|| NOTHING.into())));
+    }
+    Ok(())
+}
+
+/// Top-1 accuracy overall, per class, on the classes named in `subset`, and the confusion matrix
+/// (rows: true classes, sorted; columns: the same classes, then any other predicted name, sorted).
+fn clip_summary(acc: &ClipAcc, subset: &[&str]) -> serde_json::Value {
+    let mut rows: Vec<String> = acc.pairs.iter().map(|p| p.0.clone()).collect();
+    rows.sort();
+    rows.dedup();
+    let mut cols = rows.clone();
+    let mut extra: Vec<String> = acc.pairs.iter().map(|p| p.1.clone()).filter(|c| !rows.contains(c)).collect();
+    extra.sort();
+    extra.dedup();
+    cols.extend(extra);
+    let mut m = vec![vec![0usize; cols.len()]; rows.len()];
+    for (t, pr) in &acc.pairs {
+        let (i, j) = (rows.iter().position(|r| r == t), cols.iter().position(|c| c == pr));
+        if let (Some(i), Some(j)) = (i, j) {
+            m[i][j] += 1;
+        }
+    }
+    let acc_of = |f: &dyn Fn(&str) -> bool| {
+        let sel: Vec<_> = acc.pairs.iter().filter(|p| f(&p.0)).collect();
+        (sel.iter().filter(|p| p.0 == p.1).count() as f64 / sel.len().max(1) as f64, sel.len())
+    };
+    let per: BTreeMap<String, serde_json::Value> = rows
+        .iter()
+        .map(|r| {
+            let (a, n) = acc_of(&|c| c == r);
+            (r.clone(), serde_json::json!({"clips": n, "top1": a}))
+        })
+        .collect();
+    let (all, n) = acc_of(&|_| true);
+    let (sub, n_sub) = acc_of(&|c| subset.contains(&c));
+    serde_json::json!({"clips": n, "top1": all, "subset": subset, "subset_clips": n_sub, "subset_top1": sub,
+        "empty_programs": acc.pairs.iter().filter(|p| p.1 == NOTHING).count(),
+        "per_class": per, "confusion": {"rows": rows, "columns": cols, "counts": m}})
+}
+
 /// Metrics of one trained model on labelled, prepared videos it was not trained on.
 pub fn evaluate_model(model: &Model, videos: &[(Sequence, Labels)]) -> Result<serde_json::Value, DescribeError> {
     let held: Vec<Video> = videos.iter().map(|(s, l)| Video { seq: s, labels: l }).collect();
@@ -197,9 +251,44 @@ pub fn evaluate_model(model: &Model, videos: &[(Sequence, Labels)]) -> Result<se
     Ok(summarise(&acc))
 }
 
-/// k-fold cross-validation over videos of the recipe `p` on prepared, labelled videos.
+/// Top-1 clip accuracy of one trained model on clip-labelled, prepared videos it was not trained
+/// on (the `clips` part of [`cross_validate`]'s report; `subset`: classes also reported apart).
+pub fn evaluate_clips(model: &Model, clips: &[(Sequence, Labels)], subset: &[&str]) -> Result<serde_json::Value, DescribeError> {
+    let mut acc = ClipAcc::default();
+    eval_clips(&Describer::new(model), &clips.iter().collect::<Vec<_>>(), &mut acc)?;
+    Ok(clip_summary(&acc, subset))
+}
+
+/// Fold of each clip-labelled video: clips shuffled within each class (seeded), then dealt to
+/// the folds in turn, class after class, so every fold holds each class's share.
+fn stratified_folds(clips: &[(Sequence, Labels)], folds: usize, seed: u64) -> Vec<usize> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x57a7);
+    let mut classes: Vec<&str> = clips.iter().map(|c| c.1.exercise.as_str()).collect();
+    classes.sort();
+    classes.dedup();
+    let mut fold_of = vec![0; clips.len()];
+    let mut next = 0;
+    for c in classes {
+        let mut idx: Vec<usize> = (0..clips.len()).filter(|&i| clips[i].1.exercise == c).collect();
+        idx.shuffle(&mut rng);
+        for i in idx {
+            fold_of[i] = next % folds;
+            next += 1;
+        }
+    }
+    fold_of
+}
+
+/// k-fold cross-validation over videos of the recipe `p` on prepared, labelled videos, and, where
+/// `clips` (clip-labelled videos: `Labels::exercise` only, see
+/// [`RecipeParams::clip_labelled`]) are given, over them too: fold k trains on the other folds
+/// of both (clips split by clip, stratified by class) and is measured on fold k of both; the
+/// clips' top-1 accuracy (the concept with most repetitions in the program) is the report's
+/// `clips` part, with `clip_subset` reported apart.
 pub fn cross_validate(
     videos: &[(Sequence, Labels)],
+    clips: &[(Sequence, Labels)],
+    clip_subset: &[&str],
     concepts: &[String],
     p: &RecipeParams,
     o: &CvOptions,
@@ -225,6 +314,16 @@ pub fn cross_validate(
         variants.push(("raw_frames", InputKind::Frames));
     }
     let mut accs: BTreeMap<String, Acc> = BTreeMap::new();
+    let mut clip_acc = ClipAcc::default();
+    let clip_fold = stratified_folds(clips, o.folds, o.seed);
+    let clip_cache = if clips.is_empty() {
+        Vec::new()
+    } else {
+        let t0 = std::time::Instant::now();
+        let c = build_cache(clips, p.input, &p.extract, &p.augment)?;
+        log(&format!("clips: units of {} clips in {:.1} s", clips.len(), t0.elapsed().as_secs_f64()));
+        c
+    };
     let mut period = Acc::default();
     let mut train_s = Vec::new();
     // Units of every video under every augmentation variant, extracted once (a fold's training
@@ -258,14 +357,23 @@ pub fn cross_validate(
             let mut cache: Vec<Cached> = tr_idx.iter().map(|&i| caches[vi][i].clone()).collect();
             let mut tr_ext;
             let mut tr_fit = &tr;
+            let clips_tr: Vec<usize> = if vi == 0 { (0..clips.len()).filter(|&i| clip_fold[i] != fold).collect() } else { Vec::new() };
+            p.clip_labelled = clips_tr.len();
+            if !clips_tr.is_empty() {
+                cache.extend(clips_tr.iter().map(|&i| clip_cache[i].clone()));
+                tr_ext = tr.clone();
+                tr_ext.extend(clips_tr.iter().map(|&i| clips[i].clone()));
+                tr_fit = &tr_ext;
+            }
             if let (Some(f), 0) = (&o.extra, vi) {
                 let t0 = std::time::Instant::now();
                 let extra = f(&tr, p.seed)?;
                 cache.extend(build_cache(&extra, *kind, &p.extract, &p.augment)?);
                 p.train_only = extra.len();
                 p.val_extra = base.val_extra.min(extra.len());
-                tr_ext = tr.clone();
-                tr_ext.extend(extra);
+                let mut all = tr_fit.clone();
+                all.extend(extra);
+                tr_ext = all;
                 tr_fit = &tr_ext;
                 log(&format!("fold {fold} {name}: {} extra training videos in {:.1} s", p.train_only, t0.elapsed().as_secs_f64()));
             }
@@ -278,6 +386,11 @@ pub fn cross_validate(
             log(&format!("fold {fold} {name}: trained in {:.1} s, rounds {:?}, best epochs {:?}", rep.seconds, rep.rounds, rep.best_epochs));
             let describer = Describer::new(&model);
             eval_model(&describer, &held, &mixes, accs.entry(name.to_string()).or_default())?;
+            if !clips_tr.is_empty() {
+                let held_clips: Vec<&(Sequence, Labels)> = (0..clips.len()).filter(|&i| clip_fold[i] == fold).map(|i| &clips[i]).collect();
+                eval_clips(&describer, &held_clips, &mut clip_acc)?;
+                log(&format!("fold {fold} {name}: {} held-out clips described", held_clips.len()));
+            }
             if vi == 0 && model.num_voters() > 1 {
                 // A committee's first member alone (the model `committee = 1` would train).
                 let single = model.without_voters()?;
@@ -331,6 +444,9 @@ pub fn cross_validate(
     for (name, acc) in &accs {
         report[name.as_str()] = summarise(acc);
     }
+    if !clip_acc.pairs.is_empty() {
+        report["clips"] = clip_summary(&clip_acc, clip_subset);
+    }
     if o.baselines {
         report["periodicity"] = serde_json::json!({"overall": counting(&period.videos), "per_concept": per_type(&period.videos)});
     }
@@ -366,6 +482,26 @@ pub fn table(report: &serde_json::Value) -> String {
             for (c, v) in per {
                 s += &format!("  {:<20} {:>6} {:>6} {:>7}  ({} videos)\n", c, f(&v["mae"]), f(&v["obo"]), f(&v["exercise_accuracy"]), v["videos"]);
             }
+        }
+    }
+    s += &clip_table(&report["clips"]);
+    s
+}
+
+/// The clips part of a report ([`evaluate_clips`]) as a table; empty when there is none.
+pub fn clip_table(c: &serde_json::Value) -> String {
+    let Some(top1) = c["top1"].as_f64() else { return String::new() };
+    let mut s = format!(
+        "clips: top-1 {top1:.3} of {} ({} empty programs); on {} of them ({}): {:.3}\n",
+        c["clips"],
+        c["empty_programs"],
+        c["subset_clips"],
+        c["subset"].as_array().map(|a| a.iter().filter_map(|x| x.as_str()).collect::<Vec<_>>().join(", ")).unwrap_or_default(),
+        c["subset_top1"].as_f64().unwrap_or(f64::NAN)
+    );
+    if let Some(per) = c["per_class"].as_object() {
+        for (k, v) in per {
+            s += &format!("  {:<20} {:>6.3}  ({} clips)\n", k, v["top1"].as_f64().unwrap_or(f64::NAN), v["clips"]);
         }
     }
     s

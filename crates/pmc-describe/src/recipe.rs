@@ -135,6 +135,9 @@ pub(crate) struct Item {
     pub(crate) transcript: Vec<String>,
     /// Known repetition spans (annotated or pseudo-labelled), in order.
     pub(crate) cycles: Vec<Cycle>,
+    /// A clip label without a count: `transcript` is one concept, the target one or more
+    /// repetitions of it; never part of a mix.
+    pub(crate) one_or_more: bool,
 }
 
 /// A random piece of an item: a crop of consecutive known repetitions (when it has any, with
@@ -187,7 +190,8 @@ pub(crate) fn epoch_examples(
         for k in 0..n + usize::from(!it.cycles.is_empty()) {
             let pw = if k == n { 1.0 } else { 0.0 };
             if let Some((f, t)) = piece(it, cache, aug, pw, rng) {
-                out.push(Example { feats: f, labels: label_symbols(&t, concepts)? });
+                let labels = label_symbols(&t, concepts)?;
+                out.push(if it.one_or_more { Example::one_or_more(f, labels[0]) } else { Example::new(f, labels) });
             }
         }
     }
@@ -202,7 +206,7 @@ pub(crate) fn epoch_examples(
                 break;
             }
             let first = items[i].transcript.first().map(String::as_str).unwrap_or("");
-            if used.contains(&first) || items[i].transcript.iter().any(|x| x != first) {
+            if items[i].one_or_more || used.contains(&first) || items[i].transcript.iter().any(|x| x != first) {
                 continue;
             }
             if let Some((pf, pt)) = piece(&items[i], cache, aug, 0.2, rng) {
@@ -212,7 +216,7 @@ pub(crate) fn epoch_examples(
             }
         }
         if used.len() >= 2 {
-            out.push(Example { feats: f, labels: label_symbols(&t, concepts)? });
+            out.push(Example::new(f, label_symbols(&t, concepts)?));
         }
     }
     Ok(out)
@@ -256,6 +260,13 @@ pub struct RecipeParams {
     /// (whole, beside the real ones), not fitted on: so the epoch is chosen for both kinds of
     /// input the model will be asked to describe.
     pub val_extra: usize,
+    /// The `clip_labelled` videos just before the `train_only` ones are real clips with a clip
+    /// label only (`Labels::exercise` the concept, no repetitions: Penn Action): their target is
+    /// "one or more repetitions of it" ([`crate::ctc::ctc_loss_one_or_more`]). They get their own
+    /// early-stopping share (`val_fraction` of them, weighted to count as much as the annotated
+    /// videos' early-stopping examples together), join the feature normalisation, and are never
+    /// part of a mix, the phase counter's data or self-training.
+    pub clip_labelled: usize,
 }
 
 impl Default for RecipeParams {
@@ -276,6 +287,7 @@ impl Default for RecipeParams {
             phase: Some(crate::phase::PhaseConfig::default()),
             train_only: 0,
             val_extra: 0,
+            clip_labelled: 0,
         }
     }
 }
@@ -289,6 +301,12 @@ pub struct RecipeReport {
     /// Extra videos used for early stopping ([`RecipeParams::val_extra`]).
     pub extra_val_videos: usize,
     pub val_videos: usize,
+    /// Clip-labelled videos fitted on and held out for early stopping
+    /// ([`RecipeParams::clip_labelled`]).
+    #[serde(default)]
+    pub clip_videos: usize,
+    #[serde(default)]
+    pub clip_val_videos: usize,
     pub singles: usize,
     /// (round, best early-stopping loss, pseudo-labelled repetitions used).
     pub rounds: Vec<(usize, f64, usize)>,
@@ -343,13 +361,23 @@ pub fn train_recipe(
         return Ok((Model::committee(first, models)?, report));
     }
     let start = std::time::Instant::now();
-    if videos.len() < p.train_only + 2 {
+    if p.clip_labelled + p.train_only > videos.len() {
+        return Err(DescribeError::Input(format!(
+            "{} clip-labelled and {} extra videos declared, but only {} videos given",
+            p.clip_labelled,
+            p.train_only,
+            videos.len()
+        )));
+    }
+    // Two real videos at least: one to fit, one to stop early on.
+    if videos.len() - p.train_only < 2 || (p.clip_labelled == 0 && videos.len() < p.train_only + 2) {
         return Err(DescribeError::Input("need at least 2 labelled real videos to train".into()));
     }
     if p.val_extra > p.train_only {
         return Err(DescribeError::Input(format!("val_extra ({}) must be <= train_only ({})", p.val_extra, p.train_only)));
     }
     let n_real = videos.len() - p.train_only;
+    let n_ann = n_real - p.clip_labelled;
     let n_fit = videos.len() - p.val_extra;
     let built;
     let cache = match cache {
@@ -362,14 +390,24 @@ pub fn train_recipe(
     };
     let cache_seconds = start.elapsed().as_secs_f64();
     let mut rng = ChaCha8Rng::seed_from_u64(p.seed);
-    let mut idx: Vec<usize> = (0..n_real).collect();
+    let mut idx: Vec<usize> = (0..n_ann).collect();
     idx.shuffle(&mut rng);
-    let n_val = ((n_real as f64 * p.val_fraction).round() as usize).clamp(1, n_real - 1);
+    // Annotated videos held out for early stopping: a share of them where there are two or more.
+    let n_val = if n_ann >= 2 { ((n_ann as f64 * p.val_fraction).round() as usize).clamp(1, n_ann - 1) } else { 0 };
     let (val_i, tr_i) = idx.split_at(n_val);
     let mut tr_i = tr_i.to_vec();
+    // Clip-labelled videos: their own early-stopping share (own generator, so adding clips does
+    // not change the annotated videos' split).
+    let mut crng = ChaCha8Rng::seed_from_u64(p.seed ^ 0xc11b);
+    let mut cidx: Vec<usize> = (n_ann..n_real).collect();
+    cidx.shuffle(&mut crng);
+    let n_cval = if cidx.len() >= 2 { ((cidx.len() as f64 * p.val_fraction).round() as usize).clamp(1, cidx.len() - 1) } else { 0 };
+    let (cval_i, ctr_i) = cidx.split_at(n_cval);
+    tr_i.extend_from_slice(ctr_i);
     tr_i.sort();
     let real_tr = tr_i.clone();
     tr_i.extend(n_real..n_fit);
+    let is_clip = |v: usize| v >= n_ann && v < n_real;
     let all_cycles = |v: usize| -> Vec<Cycle> {
         let l = &videos[v].1;
         l.cycles.iter().zip(&l.cycle_types).enumerate().map(|(k, (&(a, b), c))| (a, b, c.clone(), k)).collect()
@@ -402,14 +440,22 @@ pub fn train_recipe(
     }
     let singles: usize = known.iter().map(|k| k.len()).sum();
     let items_with = |known: &[Vec<Cycle>]| -> Vec<Item> {
-        tr_i.iter().map(|&v| Item { video: v, transcript: videos[v].1.cycle_types.clone(), cycles: known[v].clone() }).collect()
+        tr_i.iter()
+            .map(|&v| {
+                let clip = is_clip(v);
+                let transcript = if clip { vec![videos[v].1.exercise.clone()] } else { videos[v].1.cycle_types.clone() };
+                Item { video: v, transcript, cycles: known[v].clone(), one_or_more: clip }
+            })
+            .collect()
     };
     // Early stopping: the held-out training videos, whole, plus mixes of their runs (fixed).
-    let val_items: Vec<Item> =
-        val_i.iter().map(|&v| Item { video: v, transcript: videos[v].1.cycle_types.clone(), cycles: all_cycles(v) }).collect();
+    let val_items: Vec<Item> = val_i
+        .iter()
+        .map(|&v| Item { video: v, transcript: videos[v].1.cycle_types.clone(), cycles: all_cycles(v), one_or_more: false })
+        .collect();
     let mut val: Vec<Example> = val_items
         .iter()
-        .map(|it| Ok(Example { feats: cache[it.video].variants[0].feats.clone(), labels: label_symbols(&it.transcript, concepts)? }))
+        .map(|it| Ok(Example::new(cache[it.video].variants[0].feats.clone(), label_symbols(&it.transcript, concepts)?)))
         .collect::<Result<_, DescribeError>>()?;
     if p.singles_per_concept.is_none() && val_items.len() >= 2 {
         let mut vr = ChaCha8Rng::seed_from_u64(p.seed ^ 0x7a1);
@@ -420,7 +466,15 @@ pub fn train_recipe(
     }
     // Early-stopping extra videos, whole (after the mixes, which are drawn from the real ones).
     for v in n_fit..videos.len() {
-        val.push(Example { feats: cache[v].variants[0].feats.clone(), labels: label_symbols(&videos[v].1.cycle_types, concepts)? });
+        val.push(Example::new(cache[v].variants[0].feats.clone(), label_symbols(&videos[v].1.cycle_types, concepts)?));
+    }
+    // Early-stopping clips, weighted to count as much as the examples above together.
+    if !cval_i.is_empty() {
+        let w = val.len().max(1) as f64 / cval_i.len() as f64;
+        for &v in cval_i {
+            let c = label_symbols(std::slice::from_ref(&videos[v].1.exercise), concepts)?[0];
+            val.push(Example { weight: w, ..Example::one_or_more(cache[v].variants[0].feats.clone(), c) });
+        }
     }
     // Feature normalisation from the identity variant of the fitting videos.
     let norm = crate::features::FeatureNorm::fit(real_tr.iter().map(|&v| cache[v].variants[0].feats.as_slice()));
@@ -429,10 +483,12 @@ pub fn train_recipe(
         cfg = cfg.with_extract(&p.extract);
     }
     let mut report = RecipeReport {
-        train_videos: real_tr.len(),
+        train_videos: real_tr.len() - ctr_i.len(),
         extra_videos: p.train_only - p.val_extra,
         extra_val_videos: p.val_extra,
         val_videos: val_i.len(),
+        clip_videos: ctr_i.len(),
+        clip_val_videos: cval_i.len(),
         singles,
         rounds: Vec::new(),
         best_epochs: Vec::new(),
@@ -456,7 +512,8 @@ pub fn train_recipe(
     let mut best_val = r0.best_val_loss;
     if p.singles_per_concept.is_some() {
         for round in 1..=p.self_train_rounds {
-            let pseudo = pseudo_label(&model, videos, &tr_i, cache, concepts, &known)?;
+            let annotated: Vec<usize> = tr_i.iter().copied().filter(|&v| !is_clip(v)).collect();
+            let pseudo = pseudo_label(&model, videos, &annotated, cache, concepts, &known)?;
             let n_pseudo: usize = pseudo.iter().map(|x| x.len()).sum();
             let items = items_with(&pseudo);
             let mut cand = model.snapshot()?;
@@ -480,11 +537,13 @@ pub fn train_recipe(
             }
         }
     }
-    if let (Some(pc), None) = (&p.phase, p.singles_per_concept) {
+    if let (Some(pc), None, true) = (&p.phase, p.singles_per_concept, n_ann > 0) {
         let t0 = std::time::Instant::now();
         let mut pc = pc.clone();
         pc.seed = pc.seed.wrapping_add(p.seed);
-        let data: Vec<(&Sequence, &[(usize, usize)])> = videos.iter().map(|(s, l)| (s, l.cycles.as_slice())).collect();
+        // Clip-labelled videos have no repetition spans: they would be taught as rest.
+        let data: Vec<(&Sequence, &[(usize, usize)])> =
+            videos.iter().enumerate().filter(|&(v, _)| !is_clip(v)).map(|(_, (s, l))| (s, l.cycles.as_slice())).collect();
         let ph = crate::phase::train_phase(&data, &pc, &mut |epoch, train_loss| {
             let seconds = t0.elapsed().as_secs_f64();
             progress("phase", &EpochLog { epoch, train_loss, val_loss: f64::NAN, val_ned: f64::NAN, seconds })

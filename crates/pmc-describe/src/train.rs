@@ -18,9 +18,41 @@ use rand_chacha::ChaCha8Rng;
 pub struct Example {
     pub feats: Vec<f32>,
     pub labels: Vec<usize>,
+    /// A clip label without a count: `labels` is one symbol c and the target is "one or more
+    /// repetitions of c" ([`crate::ctc::ctc_loss_one_or_more`]).
+    pub one_or_more: bool,
+    /// Weight of the example in the early-stopping loss and NormED (1 unless a source is
+    /// balanced against another).
+    pub weight: f64,
 }
 
 impl Example {
+    /// An example with a transcript (weight 1).
+    pub fn new(feats: Vec<f32>, labels: Vec<usize>) -> Example {
+        Example { feats, labels, one_or_more: false, weight: 1.0 }
+    }
+    /// An example with a clip label c: one or more repetitions of c (weight 1).
+    pub fn one_or_more(feats: Vec<f32>, label: usize) -> Example {
+        Example { feats, labels: vec![label], one_or_more: true, weight: 1.0 }
+    }
+    /// The loss and its gradient for this example's target.
+    pub(crate) fn loss(&self, z: &[f32], t: usize, v: usize) -> Result<(f64, Vec<f64>), DescribeError> {
+        if self.one_or_more {
+            crate::ctc::ctc_loss_one_or_more(z, t, v, self.labels[0])
+        } else {
+            ctc_loss(z, t, v, &self.labels)
+        }
+    }
+    /// Edit distance of a decoding to the target over the target's length: for one or more c,
+    /// the distance to c^n with n the decoding's number of c (at least 1).
+    pub(crate) fn normed(&self, decoded: &[usize]) -> f64 {
+        if self.one_or_more {
+            let n = decoded.iter().filter(|&&x| x == self.labels[0]).count().max(1);
+            crate::metrics::edit_distance(decoded, &vec![self.labels[0]; n]) as f64 / n as f64
+        } else {
+            crate::metrics::edit_distance(decoded, &self.labels) as f64 / self.labels.len().max(1) as f64
+        }
+    }
     pub(crate) fn num_units(&self) -> usize {
         self.feats.len() / crate::features::DIM
     }
@@ -33,7 +65,7 @@ impl Example {
 
 /// Builds an example from units and concept names (unknown names are an error).
 pub fn example(units: &[Unit], tokens: &[String], concepts: &[String]) -> Result<Example, DescribeError> {
-    Ok(Example { feats: unit_features(units)?, labels: crate::ctc::label_symbols(tokens, concepts)? })
+    Ok(Example::new(unit_features(units)?, crate::ctc::label_symbols(tokens, concepts)?))
 }
 
 #[derive(Clone, Debug)]
@@ -98,28 +130,29 @@ fn normalised(model: &Model, ex: &Example) -> Vec<f32> {
     f
 }
 
-/// Mean CTC loss per token over examples (infeasible ones skipped).
+/// Weighted mean CTC loss per token over examples (infeasible ones skipped).
 pub(crate) fn mean_loss(model: &Model, examples: &[Example]) -> Result<f64, DescribeError> {
     let mut tot = 0.0;
     let mut n = 0.0;
     for ex in examples.iter().filter(|e| e.feasible()) {
         let (z, t, v) = model.logits(&normalised(model, ex))?;
-        let (l, _) = ctc_loss(&z, t, v, &ex.labels)?;
-        tot += l / (ex.labels.len().max(1) as f64);
-        n += 1.0;
+        let (l, _) = ex.loss(&z, t, v)?;
+        tot += ex.weight * l / (ex.labels.len().max(1) as f64);
+        n += ex.weight;
     }
     Ok(if n > 0.0 { tot / n } else { f64::NAN })
 }
 
-/// Mean over examples of edit distance(greedy decoding, labels) / len(labels).
+/// Weighted mean over examples of the greedy decoding's NormED ([`Example::normed`]).
 pub(crate) fn mean_ned(model: &Model, examples: &[Example]) -> Result<f64, DescribeError> {
-    let mut tot = 0.0;
+    let (mut tot, mut n) = (0.0, 0.0);
     for ex in examples {
         let (z, t, v) = model.logits(&normalised(model, ex))?;
         let d = crate::ctc::greedy_decode(&z, t, v)?;
-        tot += crate::metrics::edit_distance(&d, &ex.labels) as f64 / ex.labels.len().max(1) as f64;
+        tot += ex.weight * ex.normed(&d);
+        n += ex.weight;
     }
-    Ok(tot / examples.len().max(1) as f64)
+    Ok(if n > 0.0 { tot / n } else { 0.0 })
 }
 
 /// Trains `model` in place on a fixed example set; see [`train_epochs`].
@@ -180,7 +213,7 @@ pub(crate) fn train_epochs(
                 let y = model.forward(&x, mask.as_ref())?;
                 let (t, v) = y.dims2().map_err(|e| DescribeError::Model(e.to_string()))?;
                 let z: Vec<f32> = y.flatten_all().and_then(|a| a.to_vec1()).map_err(|e| DescribeError::Model(e.to_string()))?;
-                let (l, g) = ctc_loss(&z, t, v, &ex.labels)?;
+                let (l, g) = ex.loss(&z, t, v)?;
                 // Per-token loss, averaged over the batch.
                 let scale = 1.0 / (ex.labels.len().max(1) as f64 * chunk.len() as f64);
                 tot += l / ex.labels.len().max(1) as f64;

@@ -1,9 +1,11 @@
 //! The supplementary's ablation figure: FID, Acc, Div and MM of PMC against cov_f (log axis), with
-//! 95% intervals, the real row and the baselines as horizontal reference lines.
+//! 95% intervals, the real row and the baselines as horizontal reference lines; and a confusion
+//! matrix as a heat map.
 
 use crate::suite::{ActionRow, Report};
 use crate::{Error, Result};
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::path::Path;
 
 fn pe<E: std::fmt::Display>(e: E) -> Error {
@@ -105,6 +107,214 @@ pub fn cov_f_ablation(rep: &Report, out: &Path) -> Result<()> {
     Ok(())
 }
 
+// The confusion matrix's layout in pixels. The image size is a function of the counts of rows and
+// columns and of the label lengths in characters only (not of the fonts found at run time), so it
+// is the same on every machine; a label wider than its room is drawn in a smaller font instead.
+const CELL: i32 = 44;
+const MARGIN: i32 = 16;
+/// Room for the "true" / "predicted" captions.
+const CAPTION: i32 = 26;
+/// Gap between the grid and its labels.
+const LABEL_PAD: i32 = 8;
+/// Width allowed per label character at the 14 px label font (DejaVu Sans lower case is ~8).
+const LABEL_CHAR: i32 = 9;
+/// The title (20 px) and the line under it saying what colour and number mean (13 px).
+const TITLE_H: i32 = 52;
+const TITLE_CHAR: i32 = 11;
+const SUB_CHAR: i32 = 7;
+/// The colour bar right of the grid: gap, bar, gap, tick labels.
+const BAR_GAP: i32 = 16;
+const BAR_W: i32 = 16;
+const BAR_LABELS: i32 = 42;
+const SUBTITLE: &str = "colour: share of the true class (row); number: count";
+
+/// Where the confusion matrix's grid lies and how large the image is.
+#[derive(Debug, PartialEq)]
+struct Layout {
+    /// Top-left corner of the grid.
+    left: i32,
+    top: i32,
+    width: u32,
+    height: u32,
+}
+
+fn chars(names: &[String]) -> i32 {
+    names.iter().map(|n| n.chars().count()).max().unwrap_or(0).max(3) as i32
+}
+
+fn layout(rows: &[String], columns: &[String], title: &str) -> Layout {
+    let left = MARGIN + CAPTION + LABEL_CHAR * chars(rows) + LABEL_PAD;
+    let top = MARGIN + TITLE_H;
+    let right = BAR_GAP + BAR_W + 6 + BAR_LABELS + MARGIN;
+    let bottom = LABEL_PAD + LABEL_CHAR * chars(columns) + CAPTION + MARGIN;
+    let grid_w = CELL * columns.len() as i32;
+    let title_w = (TITLE_CHAR * title.chars().count() as i32).max(SUB_CHAR * SUBTITLE.len() as i32);
+    let natural = left + grid_w + right;
+    let width = natural.max(2 * MARGIN + title_w);
+    let height = top + CELL * rows.len() as i32 + bottom;
+    // A title wider than the grid widens the image; the grid then moves to the middle.
+    Layout { left: left + (width - natural) / 2, top, width: width as u32, height: height as u32 }
+}
+
+/// White at 0 to dark blue at 1 (the end of the usual "Blues" map).
+fn heat(f: f64) -> RGBColor {
+    let f = f.clamp(0.0, 1.0);
+    let mix = |a: u8, b: u8| (a as f64 + (b as f64 - a as f64) * f).round() as u8;
+    RGBColor(mix(255, 8), mix(255, 48), mix(255, 107))
+}
+
+/// Black on light cells, white on dark ones (by relative luminance).
+fn ink(c: RGBColor) -> RGBColor {
+    let l = 0.2126 * c.0 as f64 + 0.7152 * c.1 as f64 + 0.0722 * c.2 as f64;
+    if l < 140.0 {
+        WHITE
+    } else {
+        BLACK
+    }
+}
+
+/// The font size at which `text` fits in `room` pixels: `size`, or smaller for a wide label.
+fn fit(text: &str, size: f64, room: i32) -> Result<f64> {
+    let (w, _) = ("sans-serif", size).into_font().box_size(text).map_err(pe)?;
+    Ok(if w as i32 > room && w > 0 { (size * room as f64 / w as f64).floor().max(6.0) } else { size })
+}
+
+/// Why `counts` is not a confusion matrix of `rows` against `columns`, if it is not one.
+fn check_confusion(rows: &[String], columns: &[String], counts: &[Vec<usize>]) -> Result<()> {
+    let bad = |m: String| Err(Error::Input(format!("confusion matrix: {m}")));
+    if rows.is_empty() {
+        return bad("no rows (true classes)".into());
+    }
+    if columns.len() < rows.len() {
+        return bad(format!("{} columns (predicted) for {} rows (true classes): every true class needs its column", columns.len(), rows.len()));
+    }
+    if let Some(i) = (0..rows.len()).find(|&i| rows[i] != columns[i]) {
+        return bad(format!("column {i} is {:?} but row {i} is {:?}: the first columns must be the rows, in order", columns[i], rows[i]));
+    }
+    if let Some((j, c)) = columns.iter().enumerate().find(|(j, c)| columns[..*j].contains(c)) {
+        return bad(format!("column {j} repeats the name {c:?}"));
+    }
+    if counts.len() != rows.len() {
+        return bad(format!("{} rows of counts for {} rows (true classes)", counts.len(), rows.len()));
+    }
+    if let Some((i, r)) = counts.iter().enumerate().find(|(_, r)| r.len() != columns.len()) {
+        return bad(format!("row {i} ({:?}) of counts has {} values for {} columns", rows[i], r.len(), columns.len()));
+    }
+    Ok(())
+}
+
+/// A confusion matrix as a PNG heat map: one cell per (true class, predicted column), coloured by
+/// the fraction of the true class predicted as that column (white 0 to dark blue 1), with the count
+/// written in every non-zero cell; true classes down the left, predicted names (rotated) along the
+/// bottom, the overall accuracy (diagonal over total) in the title and a colour bar on the right.
+///
+/// `rows` are the true classes; `columns` the predicted names, whose first `rows.len()` are `rows`
+/// in the same order and any further ones extra outcomes such as "nothing"; `counts[i][j]` is the
+/// number of items of true class `i` predicted as column `j`. Input that is not of that shape is an
+/// error naming the problem, and nothing is written. The PNG is written to `.NAME.PID.tmp.png`
+/// beside `out` (plotters picks the encoder from the extension) and renamed into place, so `out` is
+/// either the old file or the whole new one; the temporary is removed on error.
+pub fn confusion_matrix(rows: &[String], columns: &[String], counts: &[Vec<usize>], title: &str, out: &Path) -> Result<()> {
+    check_confusion(rows, columns, counts)?;
+    let name = out.file_name().ok_or_else(|| Error::Input(format!("confusion matrix: {} is not a file path", out.display())))?;
+    let dir = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let tmp = dir.join(format!(".{}.{}.tmp.png", name.to_string_lossy(), std::process::id()));
+    let res = draw_confusion(rows, columns, counts, title, &tmp)
+        .and_then(|()| std::fs::rename(&tmp, out).map_err(|e| Error::Io(format!("plot: cannot write {}: {e}", out.display()))));
+    if res.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    res
+}
+
+/// Draws the checked confusion matrix to `path` (a `.png`). The backend is dropped on return, so a
+/// failed draw has finished touching `path` before the caller removes it.
+fn draw_confusion(rows: &[String], columns: &[String], counts: &[Vec<usize>], title: &str, path: &Path) -> Result<()> {
+    let total: usize = counts.iter().flatten().sum();
+    let diagonal: usize = (0..rows.len()).map(|i| counts[i][i]).sum();
+    let title = if total == 0 { format!("{title} (accuracy n/a: no items)") } else { format!("{title} (accuracy {:.3})", diagonal as f64 / total as f64) };
+    let l = layout(rows, columns, &title);
+    let (nr, nc) = (rows.len() as i32, columns.len() as i32);
+    let (gx, gy, gw, gh) = (l.left, l.top, CELL * nc, CELL * nr);
+    let root = BitMapBackend::new(path, (l.width, l.height)).into_drawing_area();
+    root.fill(&WHITE).map_err(pe)?;
+    let centre = |h, v| Pos::new(h, v);
+    let title_style = TextStyle::from(("sans-serif", 20).into_font()).pos(centre(HPos::Center, VPos::Top));
+    root.draw(&Text::new(title.clone(), (l.width as i32 / 2, MARGIN), title_style)).map_err(pe)?;
+    let sub_style = TextStyle::from(("sans-serif", 13).into_font()).color(&RGBColor(90, 90, 90)).pos(centre(HPos::Center, VPos::Top));
+    root.draw(&Text::new(SUBTITLE, (l.width as i32 / 2, MARGIN + 28), sub_style)).map_err(pe)?;
+
+    // The cells: colour by the row's share, the count on top in a colour readable on it.
+    for (i, row) in counts.iter().enumerate() {
+        let n: usize = row.iter().sum();
+        for (j, &c) in row.iter().enumerate() {
+            let f = if n == 0 { 0.0 } else { c as f64 / n as f64 };
+            let (x, y) = (gx + CELL * j as i32, gy + CELL * i as i32);
+            let fill = heat(f);
+            root.draw(&Rectangle::new([(x, y), (x + CELL, y + CELL)], fill.filled())).map_err(pe)?;
+            if c > 0 {
+                let text = c.to_string();
+                let size = fit(&text, 14.0, CELL - 6)?;
+                let text_colour = ink(fill);
+                let style = TextStyle::from(("sans-serif", size).into_font()).color(&text_colour).pos(centre(HPos::Center, VPos::Center));
+                root.draw(&Text::new(text, (x + CELL / 2, y + CELL / 2), style)).map_err(pe)?;
+            }
+        }
+    }
+    // Thin grid lines (so white cells stay cells), the frame, and a heavier line where the extra
+    // predicted columns ("nothing", ...) begin.
+    let grey = RGBColor(200, 200, 200);
+    for j in 1..nc {
+        let x = gx + CELL * j;
+        root.draw(&PathElement::new(vec![(x, gy), (x, gy + gh)], grey.stroke_width(1))).map_err(pe)?;
+    }
+    for i in 1..nr {
+        let y = gy + CELL * i;
+        root.draw(&PathElement::new(vec![(gx, y), (gx + gw, y)], grey.stroke_width(1))).map_err(pe)?;
+    }
+    if nc > nr {
+        let x = gx + CELL * nr;
+        root.draw(&PathElement::new(vec![(x, gy), (x, gy + gh)], BLACK.stroke_width(2))).map_err(pe)?;
+    }
+    root.draw(&Rectangle::new([(gx, gy), (gx + gw, gy + gh)], BLACK.stroke_width(1))).map_err(pe)?;
+
+    // Row labels right-aligned left of the grid; column labels rotated to read upwards, ending
+    // just below the grid.
+    let row_room = gx - LABEL_PAD - MARGIN - CAPTION;
+    for (i, name) in rows.iter().enumerate() {
+        let style = TextStyle::from(("sans-serif", fit(name, 14.0, row_room)?).into_font()).pos(centre(HPos::Right, VPos::Center));
+        root.draw(&Text::new(name.clone(), (gx - LABEL_PAD, gy + CELL * i as i32 + CELL / 2), style)).map_err(pe)?;
+    }
+    let col_room = l.height as i32 - (gy + gh + LABEL_PAD) - CAPTION - MARGIN;
+    for (j, name) in columns.iter().enumerate() {
+        let font = ("sans-serif", fit(name, 14.0, col_room)?).into_font().transform(FontTransform::Rotate270);
+        let style = TextStyle::from(font).pos(centre(HPos::Right, VPos::Center));
+        root.draw(&Text::new(name.clone(), (gx + CELL * j as i32 + CELL / 2, gy + gh + LABEL_PAD), style)).map_err(pe)?;
+    }
+    // The axis captions.
+    let caption = ("sans-serif", 16).into_font();
+    let style = TextStyle::from(caption.clone()).pos(centre(HPos::Center, VPos::Center));
+    root.draw(&Text::new("predicted", (gx + gw / 2, l.height as i32 - MARGIN - CAPTION / 2), style)).map_err(pe)?;
+    let style = TextStyle::from(caption.transform(FontTransform::Rotate270)).pos(centre(HPos::Center, VPos::Center));
+    root.draw(&Text::new("true", (MARGIN + CAPTION / 2, gy + gh / 2), style)).map_err(pe)?;
+
+    // The colour bar: 1 at the top, 0 at the bottom, ticks at 0, 0.5 and 1.
+    let bx = gx + gw + BAR_GAP;
+    for k in 0..gh {
+        let f = 1.0 - k as f64 / (gh - 1).max(1) as f64;
+        root.draw(&Rectangle::new([(bx, gy + k), (bx + BAR_W, gy + k + 1)], heat(f).filled())).map_err(pe)?;
+    }
+    root.draw(&Rectangle::new([(bx, gy), (bx + BAR_W, gy + gh)], BLACK.stroke_width(1))).map_err(pe)?;
+    for (f, label) in [(1.0, "1"), (0.5, "0.5"), (0.0, "0")] {
+        let y = gy + ((1.0 - f) * (gh - 1) as f64).round() as i32;
+        root.draw(&PathElement::new(vec![(bx + BAR_W, y), (bx + BAR_W + 4, y)], BLACK.stroke_width(1))).map_err(pe)?;
+        let style = TextStyle::from(("sans-serif", 12).into_font()).pos(centre(HPos::Left, VPos::Center));
+        root.draw(&Text::new(label, (bx + BAR_W + 6, y), style)).map_err(pe)?;
+    }
+    root.present().map_err(pe)?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -136,5 +346,95 @@ mod tests {
         let _ = std::fs::remove_file(&out);
         let one = Report { action_conditioned: vec![row("real", 1.0), row("pmc cov_f=0.01", 2.0)], ..rep };
         assert!(cov_f_ablation(&one, &out).is_err());
+    }
+    fn names(v: &[&str]) -> Vec<String> {
+        v.iter().map(|s| s.to_string()).collect()
+    }
+
+    /// Width and height from a PNG's IHDR (bytes 16..24), after checking the signature.
+    fn png_size(b: &[u8]) -> (u32, u32) {
+        assert!(b.len() > 24);
+        assert_eq!(&b[..8], b"\x89PNG\r\n\x1a\n");
+        assert_eq!(&b[12..16], b"IHDR");
+        (u32::from_be_bytes([b[16], b[17], b[18], b[19]]), u32::from_be_bytes([b[20], b[21], b[22], b[23]]))
+    }
+
+    fn listing(d: &Path) -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn confusion_matrix_writes_a_png_of_the_layouts_size_and_no_temporary() {
+        let d = tempfile::tempdir().unwrap();
+        let out = d.path().join("cm.png");
+        let rows = names(&["walk", "run", "jump"]);
+        let cols = names(&["walk", "run", "jump", "nothing"]);
+        let counts = vec![vec![5, 1, 0, 0], vec![0, 3, 1, 1], vec![2, 0, 6, 1]];
+        confusion_matrix(&rows, &cols, &counts, "demo", &out).unwrap();
+        // Left: margin 16 + caption 26 + 4 chars * 9 + pad 8 = 86; grid 4 * 44; right 16 + 16 + 6 +
+        // 42 + 16 = 96: 358, widened to the subtitle (2 * 16 + 7 * 52 = 396). Top 16 + 52, grid
+        // 3 * 44, bottom 8 + 7 chars * 9 + 26 + 16: 313.
+        assert_eq!(SUBTITLE.len(), 52);
+        assert_eq!(png_size(&std::fs::read(&out).unwrap()), (396, 313));
+        assert_eq!(layout(&rows, &cols, "demo (accuracy 0.700)"), Layout { left: 86 + 19, top: 68, width: 396, height: 313 });
+        assert_eq!(listing(d.path()), ["cm.png"]);
+        // Writing again replaces the file in place.
+        confusion_matrix(&rows, &cols, &counts, "demo", &out).unwrap();
+        assert_eq!(listing(d.path()), ["cm.png"]);
+    }
+
+    #[test]
+    fn confusion_matrix_grows_with_rows_columns_and_label_lengths() {
+        let rows: Vec<String> = (0..17).map(|i| format!("exercise_{i:02}_abcd")).collect();
+        let mut cols = rows.clone();
+        cols.push("nothing".into());
+        assert_eq!(rows[0].chars().count(), 16);
+        let l = layout(&rows, &cols, "t");
+        // 16 + 26 + 16 * 9 + 8 = 194 left, 18 * 44 grid, 96 right; 68 top, 17 * 44, 8 + 144 + 26 + 16.
+        assert_eq!(l, Layout { left: 194, top: 68, width: 194 + 792 + 96, height: 68 + 748 + 194 });
+    }
+
+    #[test]
+    fn confusion_matrix_colours_run_white_to_dark_blue_with_readable_ink() {
+        assert_eq!(heat(0.0), WHITE);
+        assert_eq!(heat(1.0), RGBColor(8, 48, 107));
+        assert_eq!(ink(heat(0.0)), BLACK);
+        assert_eq!(ink(heat(0.2)), BLACK);
+        assert_eq!(ink(heat(0.8)), WHITE);
+        assert_eq!(ink(heat(1.0)), WHITE);
+    }
+
+    #[test]
+    fn confusion_matrix_refuses_malformed_input_and_leaves_no_file() {
+        let d = tempfile::tempdir().unwrap();
+        let out = d.path().join("cm.png");
+        let rows = names(&["a", "b"]);
+        let cols = names(&["a", "b", "nothing"]);
+        // (rows, columns, counts, what the error must say)
+        type Case = (Vec<String>, Vec<String>, Vec<Vec<usize>>, &'static str);
+        let cases: Vec<Case> = vec![
+            (rows.clone(), cols.clone(), vec![vec![1, 0, 0], vec![0, 1]], "row 1 (\"b\") of counts has 2 values for 3 columns"),
+            (rows.clone(), cols.clone(), vec![vec![1, 0, 0]], "1 rows of counts for 2 rows"),
+            (rows.clone(), names(&["b", "a", "nothing"]), vec![vec![1, 0, 0], vec![0, 1, 0]], "column 0 is \"b\" but row 0 is \"a\""),
+            (rows.clone(), names(&["a"]), vec![vec![1], vec![0]], "1 columns (predicted) for 2 rows"),
+            (rows.clone(), names(&["a", "b", "a"]), vec![vec![1, 0, 0], vec![0, 1, 0]], "column 2 repeats the name \"a\""),
+            (Vec::new(), cols.clone(), Vec::new(), "no rows"),
+        ];
+        for (r, c, n, want) in cases {
+            let e = confusion_matrix(&r, &c, &n, "t", &out).unwrap_err().to_string();
+            assert!(e.contains(want), "{e:?} should say {want:?}");
+            assert!(listing(d.path()).is_empty(), "{want}: {:?}", listing(d.path()));
+        }
+        // A write that fails (the directory is missing) is an error and leaves nothing either.
+        let gone = d.path().join("missing").join("cm.png");
+        assert!(confusion_matrix(&rows, &cols, &[vec![1, 0, 0], vec![0, 1, 0]], "t", &gone).is_err());
+        assert!(listing(d.path()).is_empty());
+        // So is a target that is a directory: the rename fails and the temporary goes.
+        std::fs::create_dir(&out).unwrap();
+        assert!(confusion_matrix(&rows, &cols, &[vec![1, 0, 0], vec![0, 1, 0]], "t", &out).is_err());
+        assert_eq!(listing(d.path()), ["cm.png"]);
+        assert!(out.is_dir());
     }
 }

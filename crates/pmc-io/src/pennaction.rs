@@ -53,6 +53,22 @@ const MI_MATRIX: u32 = 14;
 const MI_COMPRESSED: u32 = 15;
 const MX_CHAR: u8 = 4;
 
+/// Penn Action's names of the six RepCount exercises it shares, and RepCount's names for them.
+pub const SHARED_WITH_REPCOUNT: [(&str, &str); 6] = [
+    ("bench_press", "bench_pressing"),
+    ("jumping_jacks", "jump_jack"),
+    ("pullup", "pull_up"),
+    ("pushup", "push_up"),
+    ("situp", "situp"),
+    ("squat", "squat"),
+];
+
+/// The concept name of a Penn Action action: RepCount's name for the six exercises both have
+/// ([`SHARED_WITH_REPCOUNT`]), Penn's own name for the others.
+pub fn concept_name(action: &str) -> &str {
+    SHARED_WITH_REPCOUNT.iter().find(|(p, _)| *p == action).map_or(action, |(_, r)| r)
+}
+
 /// Whether `bytes` start like a MATLAB 5 MAT-file.
 pub(crate) fn looks_like(bytes: &[u8]) -> bool {
     bytes.starts_with(HEADER_TEXT)

@@ -3,9 +3,9 @@
 //! NormED and mAP@0.3/0.5/0.7 on mixes built from each validation fold), with baselines.
 
 use super::common;
-use super::train::{labelled_videos, RecipeOpts};
+use super::train::{training_data, RecipeOpts, TrainingData};
 use anyhow::Result;
-use pmc_describe::cv::{cross_validate, evaluate_model, table, CvOptions};
+use pmc_describe::cv::{cross_validate, evaluate_clips, evaluate_model, table, CvOptions};
 use pmc_io::Format;
 use std::path::PathBuf;
 
@@ -29,9 +29,13 @@ pub enum EvalCmd {
 }
 
 #[derive(clap::Args)]
-#[command(after_help = "Examples:\n  RAYON_NUM_THREADS=1 pmc eval describe ../shared/data/repcount_dev --folds 5 --baselines\n  pmc eval describe data/ --singles-per-concept 5 --json")]
+#[command(after_help = "Examples:\n  RAYON_NUM_THREADS=1 pmc eval describe ../shared/data/repcount_dev --folds 5 --baselines\n  RAYON_NUM_THREADS=1 pmc eval describe ../shared/data/repcount_dev ../shared/data/penn_action --confusion penn_confusion.png\n  pmc eval describe data/ --singles-per-concept 5 --json")]
 pub struct DescribeArgs {
-    pub dataset: PathBuf,
+    /// Labelled datasets: with annotated repetitions (RepCount layout) and with clip labels only
+    /// (Penn Action, measured by top-1 accuracy: the concept with most repetitions in a clip's
+    /// program). The folds split each (clips stratified by action).
+    #[arg(required = true, num_args = 1..)]
+    pub dataset: Vec<PathBuf>,
     /// Input format (auto: detected from the path and content).
     #[arg(long, default_value = "auto", value_parser = common::parse_format)]
     pub format: Format,
@@ -59,6 +63,10 @@ pub struct DescribeArgs {
     /// Print the report as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Draw the clip-labelled videos' confusion matrix (true action x top-1 concept) to this PNG
+    /// (of the first seed's run).
+    #[arg(long)]
+    pub confusion: Option<PathBuf>,
     #[command(flatten)]
     pub opts: RecipeOpts,
 }
@@ -73,11 +81,29 @@ pub fn run(a: Args) -> Result<()> {
 }
 
 fn run_describe(a: DescribeArgs) -> Result<()> {
-    let ds = common::read(&a.dataset, a.format)?;
-    let (videos, concepts) = labelled_videos(&ds)?;
+    let mut plan = pmc_io::OutputPlan::new();
+    for d in &a.dataset {
+        plan = plan.input(d);
+    }
+    if let Some(p) = &a.json_out {
+        plan = plan.file(p, &["json"]);
+    }
+    if let Some(p) = &a.confusion {
+        plan = plan.file(p, &["png"]);
+    }
+    let outputs = plan.prepare()?;
+    let TrainingData { videos, clips, concepts } = training_data(&a.dataset, a.format, a.model.is_none())?;
+    let subset: Vec<&str> = pmc_io::pennaction::SHARED_WITH_REPCOUNT.iter().map(|(_, c)| *c).collect();
     let mut report = if let Some(m) = &a.model {
         let model = super::describe::load_model(&Some(m.clone()))?;
-        serde_json::json!({"class_agnostic": true, "model": evaluate_model(&model, &videos)?})
+        let mut r = serde_json::json!({"class_agnostic": true});
+        if !videos.is_empty() {
+            r["model"] = evaluate_model(&model, &videos)?;
+        }
+        if !clips.is_empty() {
+            r["clips"] = evaluate_clips(&model, &clips, &subset)?;
+        }
+        r
     } else {
         let mut runs = Vec::new();
         for k in 0..a.seeds as u64 {
@@ -100,7 +126,7 @@ fn run_describe(a: DescribeArgs) -> Result<()> {
                 eprintln!("seed {} ({} of {})", p.seed, k + 1, a.seeds);
             }
             let spin = super::progress::spinner("eval describe");
-            let run = cross_validate(&videos, &concepts, &p, &o, &mut |s| spin.suspend(|| eprintln!("{s}")));
+            let run = cross_validate(&videos, &clips, &subset, &concepts, &p, &o, &mut |s| spin.suspend(|| eprintln!("{s}")));
             spin.finish_and_clear();
             runs.push(run?);
         }
@@ -111,13 +137,26 @@ fn run_describe(a: DescribeArgs) -> Result<()> {
             serde_json::json!({"class_agnostic": true, "seeds": runs.len(), "summary": summary, "runs": runs})
         }
     };
-    report["dataset"] = serde_json::json!(a.dataset.display().to_string());
+    report["dataset"] = serde_json::json!(a.dataset.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", "));
     if let Some(p) = &a.json_out {
-        let outputs = pmc_io::OutputPlan::new().input(&a.dataset).file(p, &["json"]).prepare()?;
         pmc_io::atomic_write(outputs.temp(p), serde_json::to_string_pretty(&report)?.as_bytes())
             .map_err(|e| anyhow::anyhow!(outputs.message(e)))?;
-        outputs.commit()?;
     }
+    if let Some(p) = &a.confusion {
+        let clips_report = if report["clips"].is_object() { &report["clips"] } else { &report["runs"][0]["clips"] };
+        let c = &clips_report["confusion"];
+        let names = |v: &serde_json::Value| -> Vec<String> {
+            v.as_array().map(|a| a.iter().filter_map(|x| x.as_str().map(String::from)).collect()).unwrap_or_default()
+        };
+        let (rows, cols) = (names(&c["rows"]), names(&c["columns"]));
+        if rows.is_empty() {
+            anyhow::bail!("--confusion: no clip-labelled dataset given (a Penn Action folder), so there is no confusion matrix");
+        }
+        let counts: Vec<Vec<usize>> = serde_json::from_value(c["counts"].clone())?;
+        let title = if a.model.is_some() { "clips: top-1 concept" } else { "clips: top-1 concept, cross-validated" };
+        pmc_eval::plot::confusion_matrix(&rows, &cols, &counts, title, outputs.temp(p)).map_err(|e| anyhow::anyhow!(outputs.message(e)))?;
+    }
+    outputs.commit()?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else if let Some(runs) = report["runs"].as_array() {
@@ -165,6 +204,20 @@ fn seed_summary(runs: &[serde_json::Value]) -> serde_json::Value {
         }
         out.insert(variant.to_string(), serde_json::Value::Object(m));
     }
+    // The clip-labelled videos' top-1 accuracy (overall and on the subset).
+    if runs[0]["clips"].is_object() {
+        let mut m = serde_json::Map::new();
+        for key in ["top1", "subset_top1"] {
+            let vals: Vec<f64> = runs.iter().filter_map(|r| r["clips"][key].as_f64()).collect();
+            if vals.len() == runs.len() {
+                let n = vals.len() as f64;
+                let mean = vals.iter().sum::<f64>() / n;
+                let sd = (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
+                m.insert(key.to_string(), serde_json::json!({"mean": mean, "std": sd, "values": vals}));
+            }
+        }
+        out.insert("clips".to_string(), serde_json::Value::Object(m));
+    }
     serde_json::Value::Object(out)
 }
 
@@ -176,6 +229,14 @@ fn summary_table(summary: &serde_json::Value, n: usize) -> String {
     s += "\n";
     if let Some(obj) = summary.as_object() {
         for (variant, m) in obj {
+            if variant == "clips" {
+                let f = |k: &str| match (m[k]["mean"].as_f64(), m[k]["std"].as_f64()) {
+                    (Some(a), Some(b)) => format!("{a:.3} +- {b:.3}"),
+                    _ => "-".into(),
+                };
+                s += &format!("clips top-1 {}, on the subset {}\n", f("top1"), f("subset_top1"));
+                continue;
+            }
             s += &format!("{variant:<16}");
             for (key, _) in HEADLINE {
                 s += &match (m[key]["mean"].as_f64(), m[key]["std"].as_f64()) {

@@ -149,7 +149,7 @@ pub fn run_train(a: TrainClassifierArgs) -> Result<()> {
 fn train_split_model(train_ds: &Dataset, seed: u64) -> Result<(Model, String)> {
     let opts = super::train::RecipeOpts { seed, committee: 1, ..Default::default() };
     let (videos, concepts) = super::train::labelled_videos(train_ds)?;
-    let (model, rep) = super::train::train_with_opts(&videos, &concepts, &opts, &mut |_, _| {})?;
+    let (model, rep) = super::train::train_with_opts(&videos, &[], &concepts, &opts, &mut |_, _| {})?;
     let note = format!(
         "description model: trained here with pmc train's default recipe (seed {seed}) on the {} training videos of the split",
         videos.len()

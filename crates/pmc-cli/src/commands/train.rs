@@ -10,10 +10,13 @@ use pmc_motion::{Dataset, Labels, Sequence};
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
-#[command(after_help = "Examples:\n  RAYON_NUM_THREADS=1 pmc train ../shared/data/repcount_dev -o models/default\n  pmc train data/ -o m/ --singles-per-concept 5 --context attention")]
+#[command(after_help = "Examples:\n  RAYON_NUM_THREADS=1 pmc train ../shared/data/repcount_dev ../shared/data/penn_action -o models/default\n  pmc train data/ -o m/ --singles-per-concept 5 --context attention")]
 pub struct Args {
-    /// A labelled dataset (RepCount layout).
-    pub input: PathBuf,
+    /// Labelled datasets: with annotated repetitions (RepCount layout; at least one) and with a
+    /// clip label only (Penn Action: its actions become concepts, trained as "one or more
+    /// repetitions" of them).
+    #[arg(required = true, num_args = 1..)]
+    pub input: Vec<PathBuf>,
     /// Output model directory (model.safetensors + config.json).
     #[arg(short, long)]
     pub output: PathBuf,
@@ -246,19 +249,75 @@ pub fn labelled_videos(ds: &Dataset) -> Result<(Vec<(Sequence, Labels)>, Vec<Str
     Ok((out, c))
 }
 
-/// Trains a model on prepared, labelled videos with the recipe of `opts`, first adding the
-/// synthesised training videos `--synthetic` asks for (made from these videos only). The one
-/// training path of `pmc train` and of `pmc eval synthesis`'s split model.
+/// Prepared clip-labelled videos of a dataset: its sequences with a clip-level action and no
+/// repetition labels (Penn Action), each labelled `Labels::exercise` = the action's concept name
+/// ([`pmc_io::pennaction::concept_name`]), nothing else.
+pub fn clip_labelled_videos(ds: &Dataset) -> Vec<(Sequence, Labels)> {
+    let mut out = Vec::new();
+    for it in &ds.items {
+        if it.labels.as_ref().is_some_and(|l| !l.cycle_types.is_empty()) {
+            continue;
+        }
+        let Some(action) = &it.sequence.annotation.action else { continue };
+        match pmc_describe::features::prepare(&it.sequence) {
+            Ok(s) => out.push((s, Labels { exercise: pmc_io::pennaction::concept_name(action).to_string(), ..Default::default() })),
+            Err(e) => eprintln!("pmc: skipping {}: {e}", it.sequence.source.name),
+        }
+    }
+    out
+}
+
+/// The training material of several datasets: videos with annotated repetitions, clip-labelled
+/// videos, and the vocabulary (every name of either, sorted).
+pub struct TrainingData {
+    pub videos: Vec<(Sequence, Labels)>,
+    pub clips: Vec<(Sequence, Labels)>,
+    pub concepts: Vec<String>,
+}
+
+/// Reads `inputs` (each a dataset with annotated repetitions or with clip labels) as
+/// [`TrainingData`]; an input that holds neither is an error, and so is none with annotated
+/// repetitions where `need_annotated`.
+pub fn training_data(inputs: &[PathBuf], format: Format, need_annotated: bool) -> Result<TrainingData> {
+    let (mut videos, mut clips, mut concepts) = (Vec::new(), Vec::new(), Vec::new());
+    for path in inputs {
+        let ds = common::read(path, format)?;
+        let clip = clip_labelled_videos(&ds);
+        let ann = labelled_videos(&ds).map(|(v, _)| v).unwrap_or_default();
+        if clip.is_empty() && ann.is_empty() {
+            return Err(anyhow!("{}: no sequences with annotated repetitions or a clip label", path.display()));
+        }
+        videos.extend(ann);
+        clips.extend(clip);
+    }
+    if videos.is_empty() && need_annotated {
+        return Err(anyhow!("no labelled sequences with repetitions (a dataset with annotated repetitions is needed beside clip-labelled ones)"));
+    }
+    concepts.extend(videos.iter().flat_map(|(_, l)| l.cycle_types.iter().cloned()));
+    concepts.extend(clips.iter().map(|(_, l)| l.exercise.clone()));
+    concepts.sort();
+    concepts.dedup();
+    Ok(TrainingData { videos, clips, concepts })
+}
+
+/// Trains a model on prepared, labelled videos (and clip-labelled ones, [`TrainingData`]) with
+/// the recipe of `opts`, first adding the synthesised training videos `--synthetic` asks for
+/// (made from the annotated videos only). The one training path of `pmc train` and of `pmc eval
+/// synthesis`'s split model.
 pub fn train_with_opts(
     videos: &[(Sequence, Labels)],
+    clips: &[(Sequence, Labels)],
     concepts: &[String],
     opts: &RecipeOpts,
     progress: &mut dyn FnMut(&str, &pmc_describe::train::EpochLog),
 ) -> Result<(pmc_describe::model::Model, pmc_describe::recipe::RecipeReport)> {
     let mut p = opts.params();
+    p.clip_labelled = clips.len();
     let (so, val) = opts.synthetic_options(p.seed)?;
+    let mut all = videos.to_vec();
+    all.extend_from_slice(clips);
     if so.videos == 0 {
-        return Ok(train_recipe(videos, None, concepts, &p, progress)?);
+        return Ok(train_recipe(&all, None, concepts, &p, progress)?);
     }
     let t0 = std::time::Instant::now();
     let extra = pmc_concepts::augment::synthetic_from_videos(videos, &p.extract, &so).map_err(|e| anyhow!("synthetic training videos: {e}"))?;
@@ -267,22 +326,24 @@ pub fn train_with_opts(
     }
     p.train_only = extra.len();
     p.val_extra = val;
-    let mut all = videos.to_vec();
     all.extend(extra);
     Ok(train_recipe(&all, None, concepts, &p, progress)?)
 }
 
 pub fn run(a: Args) -> Result<()> {
     // A model directory is built beside the target and swapped in whole (its other files kept).
-    let outputs = pmc_io::OutputPlan::new().input(&a.input).dir(&a.output, pmc_io::MODEL_DIR).prepare()?;
-    let ds = common::read(&a.input, a.format)?;
-    let (videos, concepts) = labelled_videos(&ds)?;
+    let mut plan = pmc_io::OutputPlan::new();
+    for i in &a.input {
+        plan = plan.input(i);
+    }
+    let outputs = plan.dir(&a.output, pmc_io::MODEL_DIR).prepare()?;
+    let TrainingData { videos, clips, concepts } = training_data(&a.input, a.format, true)?;
     let verbose = a.opts.verbose;
     // One bar per training run (a committee member, a self-training round: its tag), over its
     // most epochs (early stopping may end it sooner).
     let bar = super::progress::bar("train", a.opts.epochs as u64, "epochs");
     let mut last_tag = String::new();
-    let trained = train_with_opts(&videos, &concepts, &a.opts, &mut |tag, l| {
+    let trained = train_with_opts(&videos, &clips, &concepts, &a.opts, &mut |tag, l| {
         if tag != last_tag {
             last_tag = tag.to_string();
             bar.set_message(last_tag.clone());
@@ -295,8 +356,12 @@ pub fn run(a: Args) -> Result<()> {
     });
     bar.finish_and_clear();
     let (mut model, rep) = trained?;
-    model.config.notes.insert("trained_on".into(), serde_json::json!(a.input.display().to_string()));
+    let inputs: Vec<String> = a.input.iter().map(|p| p.display().to_string()).collect();
+    model.config.notes.insert("trained_on".into(), serde_json::json!(inputs.join(", ")));
     model.config.notes.insert("videos".into(), serde_json::json!(videos.len()));
+    if !clips.is_empty() {
+        model.config.notes.insert("clip_labelled_videos".into(), serde_json::json!(clips.len()));
+    }
     if rep.extra_videos > 0 {
         model.config.notes.insert("synthetic_videos".into(), serde_json::json!(rep.extra_videos));
         model.config.notes.insert("synthetic_early_stopping_videos".into(), serde_json::json!(rep.extra_val_videos));
@@ -312,8 +377,9 @@ pub fn run(a: Args) -> Result<()> {
         1 => String::new(),
         n => format!("a committee of {n} models (the figures are its first model's) "),
     };
+    let clip_part = if clips.is_empty() { String::new() } else { format!(", {} clip-labelled videos ({} for validation)", rep.clip_videos, rep.clip_val_videos) };
     println!(
-        "trained {committee}on {} videos ({} for validation) and {} synthesised videos ({} more for validation), {} single repetitions, rounds {:?}, {:.1} s -> {}",
+        "trained {committee}on {} videos ({} for validation){clip_part} and {} synthesised videos ({} more for validation), {} single repetitions, rounds {:?}, {:.1} s -> {}",
         rep.train_videos,
         rep.val_videos,
         rep.extra_videos,

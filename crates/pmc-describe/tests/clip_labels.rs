@@ -1,0 +1,82 @@
+//! Clip labels without counts (release mode): a tiny model trained on a few real Penn Action
+//! clips, from their action labels alone ("one or more repetitions of c"), names two actions of
+//! held-out clips. Skipped with a printed reason where `../shared/data/penn_action` is absent.
+
+use pmc_describe::metrics::majority;
+use pmc_describe::model::Context;
+use pmc_describe::recipe::{train_recipe, Augment, RecipeParams};
+use pmc_describe::train::TrainParams;
+use pmc_describe::{features, Describer};
+use pmc_motion::{Labels, Sequence};
+use std::path::PathBuf;
+
+fn penn() -> Option<PathBuf> {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/penn_action");
+    if p.exists() {
+        Some(p)
+    } else {
+        eprintln!("skipped: {} not found (../shared/data is absent in this checkout)", p.display());
+        None
+    }
+}
+
+/// The first `n` clips of `action` after skipping `skip`, prepared and clip-labelled.
+fn clips(all: &pmc_motion::Dataset, action: &str, skip: usize, n: usize) -> Vec<(Sequence, Labels)> {
+    all.items
+        .iter()
+        .filter(|it| it.sequence.annotation.action.as_deref() == Some(action))
+        .skip(skip)
+        .take(n)
+        .map(|it| (features::prepare(&it.sequence).unwrap(), Labels { exercise: action.into(), ..Default::default() }))
+        .collect()
+}
+
+#[test]
+fn a_tiny_model_learns_two_actions_from_clip_labels_alone() {
+    let Some(root) = penn() else { return };
+    let all = pmc_io::read_pennaction_dir(&root).unwrap();
+    let actions = ["golf_swing", "jumping_jacks"];
+    let mut train: Vec<(Sequence, Labels)> = Vec::new();
+    let mut test: Vec<(Sequence, Labels)> = Vec::new();
+    for a in actions {
+        train.extend(clips(&all, a, 0, 14));
+        test.extend(clips(&all, a, 14, 10));
+    }
+    let concepts: Vec<String> = actions.iter().map(|s| s.to_string()).collect();
+    let p = RecipeParams {
+        ws: 5,
+        hidden: 24,
+        context: Context::Conv,
+        augment: Augment { stretches: vec![0.8, 1.25], mirror: true, crops_per_video: 1, mixes: 0, ..Augment::default() },
+        train: TrainParams { max_epochs: 30, patience: 10, lr: 3e-3, dropout: 0.1, feature_noise: 0.05, select_by_ned: true, ..TrainParams::default() },
+        // Every training video is clip-labelled: no annotated repetition at all.
+        clip_labelled: train.len(),
+        ..RecipeParams::default()
+    };
+    let (model, rep) = train_recipe(&train, None, &concepts, &p, &mut |_, _| {}).unwrap();
+    assert_eq!(rep.train_videos, 0);
+    assert!(rep.clip_videos > 0 && rep.clip_val_videos > 0, "{rep:?}");
+    assert!(model.phase().is_none(), "no repetition spans, so no phase counter");
+    let describer = Describer::new(&model);
+    let mut right = 0;
+    for (s, l) in &test {
+        let d = describer.describe_prepared(s).unwrap();
+        right += usize::from(majority(&d.tokens()).as_deref() == Some(l.exercise.as_str()));
+    }
+    assert!(right >= 17, "top-1 right on {right} of {} held-out clips", test.len());
+}
+
+#[test]
+fn clip_labelled_videos_must_fit_the_declared_counts() {
+    let Some(root) = penn() else { return };
+    let all = pmc_io::read_pennaction_dir(&root).unwrap();
+    let train = clips(&all, "golf_swing", 0, 3);
+    let concepts = vec!["golf_swing".to_string()];
+    let p = RecipeParams { clip_labelled: 5, ..RecipeParams::default() };
+    let e = train_recipe(&train, None, &concepts, &p, &mut |_, _| {}).map(|_| ()).unwrap_err().to_string();
+    assert!(e.contains("5 clip-labelled"), "{e}");
+    // An action outside the vocabulary is an error naming it.
+    let p = RecipeParams { clip_labelled: 3, train: TrainParams { max_epochs: 1, ..TrainParams::default() }, ..RecipeParams::default() };
+    let e = train_recipe(&train, None, &["squat".to_string()], &p, &mut |_, _| {}).map(|_| ()).unwrap_err().to_string();
+    assert!(e.contains("golf_swing"), "{e}");
+}
