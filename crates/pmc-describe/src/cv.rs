@@ -315,6 +315,7 @@ pub fn cross_validate(
     }
     let mut accs: BTreeMap<String, Acc> = BTreeMap::new();
     let mut clip_acc = ClipAcc::default();
+    let mut clip_plain = ClipAcc::default();
     let clip_fold = stratified_folds(clips, o.folds, o.seed);
     let clip_cache = if clips.is_empty() {
         Vec::new()
@@ -406,6 +407,14 @@ pub fn cross_validate(
                 if model.phase().is_some() {
                     eval_model(&describer.clone().without_phase(), &held, &mixes, accs.entry("model_no_phase".to_string()).or_default())?;
                 }
+                if model.classifier().is_some() {
+                    let plain = describer.clone().without_classifier();
+                    eval_model(&plain, &held, &mixes, accs.entry("model_no_classifier".to_string()).or_default())?;
+                    if !clips_tr.is_empty() {
+                        let held_clips: Vec<&(Sequence, Labels)> = (0..clips.len()).filter(|&i| clip_fold[i] == fold).map(|i| &clips[i]).collect();
+                        eval_clips(&plain, &held_clips, &mut clip_plain)?;
+                    }
+                }
                 // The phase counter alone on each whole video (exercise from the network).
                 if let (Some(ph), true) = (model.phase(), o.baselines) {
                     let a = accs.entry("phase_only".to_string()).or_default();
@@ -447,6 +456,9 @@ pub fn cross_validate(
     if !clip_acc.pairs.is_empty() {
         report["clips"] = clip_summary(&clip_acc, clip_subset);
     }
+    if !clip_plain.pairs.is_empty() {
+        report["clips_no_classifier"] = clip_summary(&clip_plain, clip_subset);
+    }
     if o.baselines {
         report["periodicity"] = serde_json::json!({"overall": counting(&period.videos), "per_concept": per_type(&period.videos)});
     }
@@ -462,7 +474,7 @@ pub fn cross_validate(
 pub fn table(report: &serde_json::Value) -> String {
     let mut s = String::new();
     s += &format!("{:<22} {:>6} {:>6} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7}\n", "variant", "MAE", "OBO", "ExAcc", "SeqAcc", "NormED", "mAP.3", "mAP.5", "mAP.7");
-    let fixed = ["model", "model_single", "model_no_phase", "phase_only", "model_ctc_only", "raw_frames", "periodicity"];
+    let fixed = ["model", "model_single", "model_no_classifier", "model_no_phase", "phase_only", "model_ctc_only", "raw_frames", "periodicity"];
     let mut names: Vec<&str> = fixed.to_vec();
     if let Some(o) = report.as_object() {
         names.extend(o.iter().filter(|(k, v)| !fixed.contains(&k.as_str()) && v.get("overall").is_some()).map(|(k, _)| k.as_str()));
@@ -485,6 +497,10 @@ pub fn table(report: &serde_json::Value) -> String {
         }
     }
     s += &clip_table(&report["clips"]);
+    if report["clips_no_classifier"].is_object() {
+        s += "without the span classifier:\n";
+        s += &clip_table(&report["clips_no_classifier"]);
+    }
     s
 }
 

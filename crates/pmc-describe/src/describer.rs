@@ -33,12 +33,14 @@ pub struct Describer<'m> {
     refine: Option<RefineParams>,
     beam: usize,
     window: usize,
+    /// Name blocks with the model's span classifier too (where it has one).
+    classify: bool,
 }
 
 impl<'m> Describer<'m> {
     /// The default settings: beam width [`DEFAULT_BEAM`], the default refinement.
     pub fn new(model: &'m Model) -> Describer<'m> {
-        Describer { model, refine: Some(RefineParams::default()), beam: DEFAULT_BEAM, window: DEFAULT_WINDOW }
+        Describer { model, refine: Some(RefineParams::default()), beam: DEFAULT_BEAM, window: DEFAULT_WINDOW, classify: true }
     }
 
     /// Length in frames (at least [`MIN_WINDOW`]) above which a sequence is described in
@@ -70,6 +72,13 @@ impl<'m> Describer<'m> {
         if let Some(p) = &mut self.refine {
             p.phase_weight = 0.0;
         }
+        self
+    }
+
+    /// Blocks named by the network alone, without the model's span classifier (the ablation
+    /// `pmc eval describe` reports as `model_no_classifier`).
+    pub fn without_classifier(mut self) -> Self {
+        self.classify = false;
         self
     }
 
@@ -206,19 +215,26 @@ impl<'m> Describer<'m> {
         // Phase-counter input windows, grown territories and peak counts depend on the sequence
         // and the settings only, so a committee's members share them.
         let memo = SharedWork::default();
-        let one = |m: &Model| -> Result<Description, DescribeError> {
-            let d = decode(m, units, name, prep.num_frames(), self.beam)?;
+        if units.is_empty() {
+            return Err(DescribeError::Input(format!("{name}: no units (sequence too short?)")));
+        }
+        // Each member's logits, computed once: decoding and the naming of blocks share them.
+        let members: Vec<&Model> = std::iter::once(self.model).chain(self.model.voters()).collect();
+        let logits = members.iter().map(|m| m.logits(&m.features(units)?)).collect::<Result<Vec<_>, _>>()?;
+        let one = |m: &Model, (z, t, v): &(Vec<f32>, usize, usize)| -> Result<Description, DescribeError> {
+            let d = decode_logits(m, units, (z, *t, *v), name, prep.num_frames(), self.beam)?;
             match &self.refine {
                 Some(p) => refine(m, units, prep, d, p, &memo),
                 None => Ok(d),
             }
         };
-        if self.model.voters().is_empty() {
-            return one(self.model);
+        let mut all = members.iter().zip(&logits).map(|(m, z)| one(m, z)).collect::<Result<Vec<_>, _>>()?;
+        let k = if all.len() == 1 { 0 } else { medoid(&all.iter().map(|d| d.tokens()).collect::<Vec<_>>()) };
+        let d = all.swap_remove(k);
+        match (self.classify, self.model.classifier()) {
+            (true, Some(c)) => name_blocks(self.model, c, prep, units, &logits, d),
+            _ => Ok(d),
         }
-        let mut all = std::iter::once(self.model).chain(self.model.voters()).map(one).collect::<Result<Vec<_>, _>>()?;
-        let k = medoid(&all.iter().map(|d| d.tokens()).collect::<Vec<_>>());
-        Ok(all.swap_remove(k))
     }
 
     /// The network's own reading of units (decoding and alignment, no refinement) with the
@@ -255,10 +271,21 @@ fn decode(model: &Model, units: &[Unit], name: &str, num_frames: usize, beam: us
     if units.is_empty() {
         return Err(DescribeError::Input(format!("{name}: no units (sequence too short?)")));
     }
-    let f = model.features(units)?;
-    let (z, t, v) = model.logits(&f)?;
-    let labels = if beam <= 1 { greedy_decode(&z, t, v)? } else { beam_decode(&z, t, v, beam)?.0 };
-    let program = if labels.is_empty() { Vec::new() } else { aligned_blocks(model, units, (&z, t, v), &labels)? };
+    let (z, t, v) = model.logits(&model.features(units)?)?;
+    decode_logits(model, units, (&z, t, v), name, num_frames, beam)
+}
+
+/// Decoding and alignment of one model's logits on `units`.
+fn decode_logits(
+    model: &Model,
+    units: &[Unit],
+    (z, t, v): (&[f32], usize, usize),
+    name: &str,
+    num_frames: usize,
+    beam: usize,
+) -> Result<Description, DescribeError> {
+    let labels = if beam <= 1 { greedy_decode(z, t, v)? } else { beam_decode(z, t, v, beam)?.0 };
+    let program = if labels.is_empty() { Vec::new() } else { aligned_blocks(model, units, (z, t, v), &labels)? };
     Ok(Description { name: name.to_string(), num_frames, program, reason: None })
 }
 
@@ -283,6 +310,92 @@ fn windows(t_n: usize, window: usize) -> Vec<(usize, usize)> {
 
 /// The blocks of the forced alignment of label symbols to `units`, given the network's logits
 /// for them (row-major T x V).
+/// Names each block of a description by the mean of two distributions over the concepts: the
+/// network's (the non-blank posteriors over the block's lattice positions, summed, averaged over
+/// a committee's members, renormalised) and the span classifier's over the block's territory
+/// (the sequence cut at the middles of the gaps between blocks: the whole sequence for a
+/// one-block program, as the classifier was fitted on whole clips and videos; a block's own span
+/// is often a small part of a clip, which it reads badly); then joins neighbouring blocks that
+/// now name the same concept. Counts and spans are unchanged.
+fn name_blocks(
+    model: &Model,
+    cls: &crate::classify::SpanClassifier,
+    prep: &Sequence,
+    units: &[Unit],
+    logits: &[(Vec<f32>, usize, usize)],
+    d: Description,
+) -> Result<Description, DescribeError> {
+    if d.program.is_empty() {
+        return Ok(d);
+    }
+    let n_c = model.config.concepts.len();
+    // Posteriors (T x V) summed over the members.
+    let mut post: Vec<f64> = Vec::new();
+    let mut t_n = 0;
+    for (z, t, v) in logits {
+        let (t, v) = (*t, *v);
+        if post.is_empty() {
+            post = vec![0.0; t * v];
+            t_n = t;
+        }
+        for r in 0..t {
+            let row = &z[r * v..(r + 1) * v];
+            let mx = row.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b)) as f64;
+            let e: Vec<f64> = row.iter().map(|&x| (x as f64 - mx).exp()).collect();
+            let sum: f64 = e.iter().sum();
+            for k in 0..v {
+                post[r * v + k] += e[k] / sum;
+            }
+        }
+    }
+    let v = n_c + 1;
+    let t_frames = prep.num_frames();
+    let cuts: Vec<usize> = std::iter::once(0)
+        .chain(d.program.windows(2).map(|w| (w[0].end_frame + w[1].start_frame.max(w[0].end_frame)) / 2))
+        .chain(std::iter::once(t_frames))
+        .collect();
+    let mut program: Vec<Block> = Vec::with_capacity(d.program.len());
+    for (bi, mut b) in d.program.into_iter().enumerate() {
+        // Units whose middle lies in the block (at least the one holding its first frame).
+        let mid = |u: &Unit| (u.start_frame + u.end_frame) / 2;
+        let inside: Vec<usize> = (0..units.len()).filter(|&i| (b.start_frame..b.end_frame).contains(&mid(&units[i]))).collect();
+        let (i0, i1) = match (inside.first(), inside.last()) {
+            (Some(&a), Some(&z)) => (a, z),
+            _ => {
+                let i = units.iter().position(|u| u.end_frame > b.start_frame).unwrap_or(units.len() - 1);
+                (i, i)
+            }
+        };
+        let mut p_net = vec![0.0; n_c];
+        for r in 2 * i0..=(2 * i1).min(t_n.saturating_sub(1)) {
+            for c in 0..n_c {
+                p_net[c] += post[r * v + c + 1];
+            }
+        }
+        let total: f64 = p_net.iter().sum();
+        if total > 0.0 {
+            p_net.iter_mut().for_each(|x| *x /= total);
+        } else {
+            p_net.iter_mut().for_each(|x| *x = 1.0 / n_c as f64);
+        }
+        let (ta, tb) = (cuts[bi].min(b.start_frame), cuts[bi + 1].max(b.end_frame).min(t_frames));
+        let p_cls = cls.probs(&crate::classify::span_features(prep, ta, tb.max(ta + 1))?)?;
+        let score = |c: usize| 0.5 * (p_net[c] + p_cls[c]);
+        // Ties go to the lower concept index.
+        let best = (1..n_c).fold(0, |a, c| if score(c) > score(a) { c } else { a });
+        b.concept = model.config.concepts[best].clone();
+        match program.last_mut() {
+            Some(prev) if prev.concept == b.concept => {
+                prev.repetitions.append(&mut b.repetitions);
+                prev.count = prev.repetitions.len();
+                prev.end_frame = b.end_frame;
+            }
+            _ => program.push(b),
+        }
+    }
+    Ok(Description { program, ..d })
+}
+
 pub(crate) fn aligned_blocks(model: &Model, units: &[Unit], (z, t, v): (&[f32], usize, usize), labels: &[usize]) -> Result<Vec<Block>, DescribeError> {
     let (toks, _) = force_align(z, t, v, labels)?;
     Ok(tokens_to_program(model, units, &toks))

@@ -36,6 +36,7 @@
 //! Library code never prints and never panics on bad input; every result is deterministic per
 //! seed.
 
+pub mod classify;
 pub mod ctc;
 pub mod cv;
 mod describer;

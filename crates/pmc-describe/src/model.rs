@@ -81,6 +81,12 @@ pub struct ModelConfig {
     /// saved with the prefix `voter{k}.`. Empty for a single model (and absent from its file).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub voters: Vec<ModelConfig>,
+    /// The span classifier that names each described block together with the network
+    /// ([`crate::classify`]; the describer averages the two distributions). One per model,
+    /// committees included (it is fitted once, on every training video); None in models trained
+    /// without one, which name blocks by the network alone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub classifier: Option<crate::classify::SpanClassifier>,
 }
 
 impl ModelConfig {
@@ -98,6 +104,7 @@ impl ModelConfig {
             notes: BTreeMap::new(),
             phase: None,
             voters: Vec::new(),
+            classifier: None,
         }
     }
 
@@ -138,6 +145,16 @@ impl ModelConfig {
         }
         if self.input == InputKind::Primitives {
             self.extract_params()?;
+        }
+        if let Some(c) = &self.classifier {
+            c.validate()?;
+            if c.concepts != self.concepts {
+                return Err(DescribeError::Model(format!(
+                    "the span classifier's concepts ({}) are not the model's ({})",
+                    c.concepts.join(", "),
+                    self.concepts.join(", ")
+                )));
+            }
         }
         self.norm.validate()
     }
@@ -308,6 +325,19 @@ impl Model {
         let params = detached_copy(&self.params)?;
         let phase = self.phase.as_ref().map(|p| p.snapshot()).transpose()?;
         Ok(Model { config: self.config.clone(), params, device: self.device.clone(), phase, voters: Vec::new() })
+    }
+
+    /// The model with a span classifier naming its blocks (see [`ModelConfig::classifier`]);
+    /// an error where its concepts are not the model's.
+    pub fn with_classifier(mut self, c: crate::classify::SpanClassifier) -> Result<Model, DescribeError> {
+        self.config.classifier = Some(c);
+        self.config.validate()?;
+        Ok(self)
+    }
+
+    /// The span classifier, where the model has one.
+    pub fn classifier(&self) -> Option<&crate::classify::SpanClassifier> {
+        self.config.classifier.as_ref()
     }
 
     /// A committee's further voters (empty for a single model).

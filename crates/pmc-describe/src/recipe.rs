@@ -267,6 +267,11 @@ pub struct RecipeParams {
     /// videos' early-stopping examples together), join the feature normalisation, and are never
     /// part of a mix, the phase counter's data or self-training.
     pub clip_labelled: usize,
+    /// Also fit the span classifier that names the described blocks with the network
+    /// ([`crate::classify`], [`ModelConfig::classifier`]) on every real training video's blocks
+    /// of annotated repetitions and whole clip-labelled videos, each with its mirror image
+    /// (once for a committee).
+    pub classifier: bool,
 }
 
 impl Default for RecipeParams {
@@ -288,6 +293,7 @@ impl Default for RecipeParams {
             train_only: 0,
             val_extra: 0,
             clip_labelled: 0,
+            classifier: true,
         }
     }
 }
@@ -316,6 +322,9 @@ pub struct RecipeReport {
     /// Seconds spent training the phase counter (0 when none).
     #[serde(default)]
     pub phase_seconds: f64,
+    /// Seconds spent fitting the span classifier (0 when none).
+    #[serde(default)]
+    pub classifier_seconds: f64,
 }
 
 /// Seed step between committee members ([`RecipeParams::committee`]).
@@ -344,7 +353,12 @@ pub fn train_recipe(
         let mut models = Vec::with_capacity(p.committee);
         let mut report = RecipeReport::default();
         for k in 0..p.committee as u64 {
-            let pk = RecipeParams { committee: 1, seed: p.seed.wrapping_add(k.wrapping_mul(COMMITTEE_SEED_STEP)), ..p.clone() };
+            let pk = RecipeParams {
+                committee: 1,
+                classifier: false,
+                seed: p.seed.wrapping_add(k.wrapping_mul(COMMITTEE_SEED_STEP)),
+                ..p.clone()
+            };
             let (m, r) = train_recipe(videos, Some(cache), concepts, &pk, &mut |tag, l| progress(&format!("voter {k} {tag}"), l))?;
             if k == 0 {
                 report = r;
@@ -357,8 +371,14 @@ pub fn train_recipe(
             models.push(m);
         }
         let first = models.remove(0);
+        let mut model = Model::committee(first, models)?;
+        if p.classifier {
+            let t0 = std::time::Instant::now();
+            model = model.with_classifier(fit_classifier(videos, p, concepts)?)?;
+            report.classifier_seconds = t0.elapsed().as_secs_f64();
+        }
         report.seconds = start.elapsed().as_secs_f64();
-        return Ok((Model::committee(first, models)?, report));
+        return Ok((model, report));
     }
     let start = std::time::Instant::now();
     if p.clip_labelled + p.train_only > videos.len() {
@@ -495,6 +515,7 @@ pub fn train_recipe(
         seconds: 0.0,
         cache_seconds,
         phase_seconds: 0.0,
+        classifier_seconds: 0.0,
     };
     let items = items_with(&known);
     let mut model = Model::init(cfg, p.seed)?;
@@ -551,8 +572,62 @@ pub fn train_recipe(
         model = model.with_phase(ph);
         report.phase_seconds = t0.elapsed().as_secs_f64();
     }
+    if p.classifier {
+        let t0 = std::time::Instant::now();
+        model = model.with_classifier(fit_classifier(videos, p, concepts)?)?;
+        report.classifier_seconds = t0.elapsed().as_secs_f64();
+    }
     report.seconds = start.elapsed().as_secs_f64();
     Ok((model, report))
+}
+
+/// The L2 weight of the span classifier.
+pub const CLASSIFIER_LAMBDA: f64 = crate::classify::DEFAULT_LAMBDA;
+
+/// Fits the span classifier on the real videos of a recipe's input ([`RecipeParams`]'s
+/// layout: annotated, clip-labelled, extra): every block of consecutive annotated repetitions of
+/// one concept (its span from the first one's start to the last one's end), every whole
+/// annotated video of one concept, and every whole clip-labelled video, each also mirrored.
+/// Extra (synthesised) videos are left out.
+pub(crate) fn fit_classifier(
+    videos: &[(Sequence, Labels)],
+    p: &RecipeParams,
+    concepts: &[String],
+) -> Result<crate::classify::SpanClassifier, DescribeError> {
+    let n_real = videos.len() - p.train_only;
+    let n_ann = n_real - p.clip_labelled;
+    let mut samples: Vec<(Vec<f32>, usize)> = Vec::new();
+    for (v, (seq, l)) in videos[..n_real].iter().enumerate() {
+        let spans: Vec<(usize, usize, &str)> = if v < n_ann {
+            let mut out: Vec<(usize, usize, &str)> = Vec::new();
+            for (&(a, b), c) in l.cycles.iter().zip(&l.cycle_types) {
+                match out.last_mut() {
+                    Some(last) if last.2 == c.as_str() && a >= last.0 => last.1 = b.max(last.1),
+                    _ => out.push((a, b, c.as_str())),
+                }
+            }
+            if let (1, Some(c)) = (out.len(), out.first().map(|x| x.2)) {
+                out.push((0, seq.num_frames(), c));
+            }
+            out
+        } else {
+            vec![(0, seq.num_frames(), l.exercise.as_str())]
+        };
+        if spans.is_empty() {
+            continue;
+        }
+        let mirrored = mirror(seq);
+        for (a, b, c) in spans {
+            let k = label_symbols(&[c.to_string()], concepts)?[0] - 1;
+            let (a, b) = (a.min(seq.num_frames()), b.min(seq.num_frames()));
+            if b <= a {
+                continue;
+            }
+            samples.push((crate::classify::span_features(seq, a, b)?, k));
+            samples.push((crate::classify::span_features(&mirrored, a, b)?, k));
+        }
+    }
+    crate::classify::SpanClassifier::fit(&samples, concepts.to_vec(), CLASSIFIER_LAMBDA)
 }
 
 /// Self-training: force-align every fitting video to its transcript and keep the repetitions with

@@ -57,13 +57,30 @@ fn a_tiny_model_learns_two_actions_from_clip_labels_alone() {
     assert_eq!(rep.train_videos, 0);
     assert!(rep.clip_videos > 0 && rep.clip_val_videos > 0, "{rep:?}");
     assert!(model.phase().is_none(), "no repetition spans, so no phase counter");
-    let describer = Describer::new(&model);
-    let mut right = 0;
-    for (s, l) in &test {
-        let d = describer.describe_prepared(s).unwrap();
-        right += usize::from(majority(&d.tokens()).as_deref() == Some(l.exercise.as_str()));
+    assert!(model.classifier().is_some(), "the recipe fits the span classifier by default");
+    // The network alone, and the network with the span classifier, both name the actions.
+    for describer in [Describer::new(&model).without_classifier(), Describer::new(&model)] {
+        let mut right = 0;
+        for (s, l) in &test {
+            let d = describer.describe_prepared(s).unwrap();
+            right += usize::from(majority(&d.tokens()).as_deref() == Some(l.exercise.as_str()));
+        }
+        assert!(right >= 17, "top-1 right on {right} of {} held-out clips", test.len());
     }
-    assert!(right >= 17, "top-1 right on {right} of {} held-out clips", test.len());
+    // Saved and loaded, the model (its classifier included) describes alike, bit for bit.
+    let dir = std::env::temp_dir().join(format!("pmc_clip_labels_{}", std::process::id()));
+    model.save_dir(&dir).unwrap();
+    let back = pmc_describe::Model::load_dir(&dir).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_eq!(back.classifier(), model.classifier());
+    for (s, _) in &test {
+        assert_eq!(Describer::new(&back).describe_prepared(s).unwrap(), Describer::new(&model).describe_prepared(s).unwrap());
+    }
+    // A classifier of other concepts is refused.
+    let mut other = model.classifier().unwrap().clone();
+    other.concepts.reverse();
+    let e = back.with_classifier(other).map(|_| ()).unwrap_err().to_string();
+    assert!(e.contains("span classifier's concepts"), "{e}");
 }
 
 #[test]

@@ -184,7 +184,7 @@ const HEADLINE: [(&str, &[&str]); 6] = [
 /// Mean and (population) standard deviation over runs of every variant's headline metrics.
 fn seed_summary(runs: &[serde_json::Value]) -> serde_json::Value {
     let mut out = serde_json::Map::new();
-    for variant in ["model", "model_ctc_only", "raw_frames", "periodicity"] {
+    for variant in ["model", "model_no_classifier", "model_ctc_only", "raw_frames", "periodicity"] {
         if runs[0].get(variant).is_none() {
             continue;
         }
@@ -205,10 +205,13 @@ fn seed_summary(runs: &[serde_json::Value]) -> serde_json::Value {
         out.insert(variant.to_string(), serde_json::Value::Object(m));
     }
     // The clip-labelled videos' top-1 accuracy (overall and on the subset).
-    if runs[0]["clips"].is_object() {
+    for part in ["clips", "clips_no_classifier"] {
+        if !runs[0][part].is_object() {
+            continue;
+        }
         let mut m = serde_json::Map::new();
         for key in ["top1", "subset_top1"] {
-            let vals: Vec<f64> = runs.iter().filter_map(|r| r["clips"][key].as_f64()).collect();
+            let vals: Vec<f64> = runs.iter().filter_map(|r| r[part][key].as_f64()).collect();
             if vals.len() == runs.len() {
                 let n = vals.len() as f64;
                 let mean = vals.iter().sum::<f64>() / n;
@@ -216,7 +219,7 @@ fn seed_summary(runs: &[serde_json::Value]) -> serde_json::Value {
                 m.insert(key.to_string(), serde_json::json!({"mean": mean, "std": sd, "values": vals}));
             }
         }
-        out.insert("clips".to_string(), serde_json::Value::Object(m));
+        out.insert(part.to_string(), serde_json::Value::Object(m));
     }
     serde_json::Value::Object(out)
 }
@@ -229,12 +232,12 @@ fn summary_table(summary: &serde_json::Value, n: usize) -> String {
     s += "\n";
     if let Some(obj) = summary.as_object() {
         for (variant, m) in obj {
-            if variant == "clips" {
+            if variant.starts_with("clips") {
                 let f = |k: &str| match (m[k]["mean"].as_f64(), m[k]["std"].as_f64()) {
                     (Some(a), Some(b)) => format!("{a:.3} +- {b:.3}"),
                     _ => "-".into(),
                 };
-                s += &format!("clips top-1 {}, on the subset {}\n", f("top1"), f("subset_top1"));
+                s += &format!("{variant} top-1 {}, on the subset {}\n", f("top1"), f("subset_top1"));
                 continue;
             }
             s += &format!("{variant:<16}");
