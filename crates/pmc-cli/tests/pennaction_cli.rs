@@ -57,3 +57,27 @@ fn convert_keeps_the_action_and_view_in_pmc_json() {
     assert!(out_info.contains("baseball_pitch (back view)"), "{out_info}");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn describe_gives_one_program_per_clip_and_training_needs_annotated_repetitions() {
+    let Some(d) = penn() else { return };
+    let (ok, out, err) = pmc(&["describe", d.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert_eq!(out.lines().count(), 1258, "{}", out.lines().take(3).collect::<Vec<_>>().join("\n"));
+    assert!(out.starts_with("0002: "), "{}", &out[..out.len().min(200)]);
+    let tmp = std::env::temp_dir().join(format!("pmc_penn_cli_{}", std::process::id()));
+    // Clip labels alone cannot train `pmc train` (it needs a dataset with annotated repetitions).
+    let m = tmp.join("m");
+    let (ok, _, err) = pmc(&["train", d.to_str().unwrap(), "-o", m.to_str().unwrap()]);
+    assert!(!ok && err.trim().lines().count() == 1 && err.contains("annotated repetitions"), "{err}");
+    assert!(!m.exists(), "no model directory on error");
+    // --confusion without clip-labelled data is refused before any work, and writes nothing.
+    let rc = d.join("../repcount_dev");
+    if rc.is_dir() {
+        let png = tmp.join("c.png");
+        let (ok, _, err) = pmc(&["eval", "describe", rc.to_str().unwrap(), "--confusion", png.to_str().unwrap()]);
+        assert!(!ok && err.contains("--confusion: no clip-labelled dataset"), "{err}");
+        assert!(!png.exists());
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+}

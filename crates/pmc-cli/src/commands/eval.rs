@@ -93,6 +93,9 @@ fn run_describe(a: DescribeArgs) -> Result<()> {
     }
     let outputs = plan.prepare()?;
     let TrainingData { videos, clips, concepts } = training_data(&a.dataset, a.format, a.model.is_none())?;
+    if a.confusion.is_some() && clips.is_empty() {
+        anyhow::bail!("--confusion: no clip-labelled dataset given (a Penn Action folder), so there is no confusion matrix");
+    }
     let subset: Vec<&str> = pmc_io::pennaction::SHARED_WITH_REPCOUNT.iter().map(|(_, c)| *c).collect();
     let mut report = if let Some(m) = &a.model {
         let model = super::describe::load_model(&Some(m.clone()))?;
@@ -149,9 +152,6 @@ fn run_describe(a: DescribeArgs) -> Result<()> {
             v.as_array().map(|a| a.iter().filter_map(|x| x.as_str().map(String::from)).collect()).unwrap_or_default()
         };
         let (rows, cols) = (names(&c["rows"]), names(&c["columns"]));
-        if rows.is_empty() {
-            anyhow::bail!("--confusion: no clip-labelled dataset given (a Penn Action folder), so there is no confusion matrix");
-        }
         let counts: Vec<Vec<usize>> = serde_json::from_value(c["counts"].clone())?;
         let title = if a.model.is_some() { "clips: top-1 concept" } else { "clips: top-1 concept, cross-validated" };
         pmc_eval::plot::confusion_matrix(&rows, &cols, &counts, title, outputs.temp(p)).map_err(|e| anyhow::anyhow!(outputs.message(e)))?;
