@@ -387,8 +387,10 @@ pub fn cross_validate(
             log(&format!("fold {fold} {name}: trained in {:.1} s, rounds {:?}, best epochs {:?}", rep.seconds, rep.rounds, rep.best_epochs));
             let describer = Describer::new(&model);
             eval_model(&describer, &held, &mixes, accs.entry(name.to_string()).or_default())?;
-            if !clips_tr.is_empty() {
-                let held_clips: Vec<&(Sequence, Labels)> = (0..clips.len()).filter(|&i| clip_fold[i] == fold).map(|i| &clips[i]).collect();
+            // This fold's held-out clips (the model variant only trains on clips).
+            let held_clips: Vec<&(Sequence, Labels)> =
+                if clips_tr.is_empty() { Vec::new() } else { (0..clips.len()).filter(|&i| clip_fold[i] == fold).map(|i| &clips[i]).collect() };
+            if !held_clips.is_empty() {
                 eval_clips(&describer, &held_clips, &mut clip_acc)?;
                 log(&format!("fold {fold} {name}: {} held-out clips described", held_clips.len()));
             }
@@ -410,8 +412,7 @@ pub fn cross_validate(
                 if model.classifier().is_some() {
                     let plain = describer.clone().without_classifier();
                     eval_model(&plain, &held, &mixes, accs.entry("model_no_classifier".to_string()).or_default())?;
-                    if !clips_tr.is_empty() {
-                        let held_clips: Vec<&(Sequence, Labels)> = (0..clips.len()).filter(|&i| clip_fold[i] == fold).map(|i| &clips[i]).collect();
+                    if !held_clips.is_empty() {
                         eval_clips(&plain, &held_clips, &mut clip_plain)?;
                     }
                 }
