@@ -86,6 +86,16 @@ impl<'m> Describer<'m> {
         self.model
     }
 
+    /// The window length in frames ([`Describer::window`]).
+    pub fn window_frames(&self) -> usize {
+        self.window
+    }
+
+    /// These settings with another model.
+    pub(crate) fn with_model<'n>(&self, model: &'n Model) -> Describer<'n> {
+        Describer { model, refine: self.refine.clone(), beam: self.beam, window: self.window, classify: self.classify }
+    }
+
     /// The description of a sequence from any source (raw keypoints, any layout): named after
     /// the sequence, spans in its frames.
     pub fn describe(&self, seq: &Sequence) -> Result<Description, DescribeError> {
@@ -156,55 +166,16 @@ impl<'m> Describer<'m> {
                 (spans[k].0 + spans[k - 1].1) / 2
             }
         };
-        let mut blocks: Vec<(usize, Block)> = Vec::new();
+        let mut stitch = Stitcher::default();
         let mut reasons = Vec::new();
         for (k, &(a, b)) in spans.iter().enumerate() {
             let d = describe(a, b)?;
-            let (lo, hi) = (cut(k), cut(k + 1));
-            for block in d.program {
-                let reps: Vec<Repetition> = block
-                    .repetitions
-                    .iter()
-                    .map(|r| Repetition { start_frame: r.start_frame + a, end_frame: r.end_frame + a, score: r.score })
-                    .filter(|r| (lo..hi).contains(&((r.start_frame + r.end_frame) / 2)))
-                    .collect();
-                if let Some(b) = Block::from_repetitions(block.concept, reps) {
-                    blocks.push((k, b));
-                }
-            }
-            reasons.extend(d.reason);
+            reasons.extend(d.reason.clone());
+            stitch.push(k, a, (cut(k), cut(k + 1)), d);
             progress(b, t_n);
         }
-        // Join blocks of one concept from neighbouring windows; where a window's first
-        // repetition overlaps the previous window's last, split the overlap at its middle.
-        let mut program: Vec<Block> = Vec::new();
-        let mut last_window = usize::MAX;
-        for (k, mut b) in blocks {
-            if let Some(prev) = program.last_mut() {
-                let (p_end, first) = (prev.repetitions.last().map_or(0, |r| r.end_frame), &mut b.repetitions[0]);
-                if first.start_frame < p_end {
-                    let p_start = prev.repetitions.last().map_or(0, |r| r.start_frame);
-                    let mid = ((first.start_frame + p_end) / 2).clamp(p_start + 1, first.end_frame.saturating_sub(1).max(p_start + 1));
-                    if let Some(r) = prev.repetitions.last_mut() {
-                        r.end_frame = mid;
-                    }
-                    first.start_frame = mid;
-                    first.end_frame = first.end_frame.max(mid + 1);
-                    prev.end_frame = mid;
-                    b.start_frame = mid;
-                }
-                if prev.concept == b.concept && k != last_window {
-                    prev.repetitions.append(&mut b.repetitions);
-                    prev.count = prev.repetitions.len();
-                    prev.end_frame = b.end_frame;
-                    last_window = k;
-                    continue;
-                }
-            }
-            last_window = k;
-            program.push(b);
-        }
         // Nothing found anywhere and every window said why: say the first reason.
+        let program = stitch.program;
         let reason = if program.is_empty() && reasons.len() == spans.len() { reasons.into_iter().next() } else { None };
         Ok(Description { name: String::new(), num_frames: t_n, program, reason })
     }
@@ -292,6 +263,60 @@ fn decode_logits(
 /// The empty description of a sequence, with the reason.
 fn nothing(seq: &Sequence, why: String) -> Description {
     Description { name: seq.source.name.clone(), num_frames: seq.num_frames(), program: Vec::new(), reason: Some(why) }
+}
+
+/// Joins the descriptions of overlapping windows into one program, window after window: window
+/// `k` starting at frame `a` contributes the repetitions whose middle lies in its centre part
+/// `[lo, hi)`; blocks of one concept from neighbouring windows are joined, and where a window's
+/// first repetition overlaps the previous window's last, the overlap is split at its middle (the
+/// only change a later window makes to what earlier ones gave: the end of the last repetition).
+/// The offline windowed description and the live describer ([`crate::live`]) both use it.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Stitcher {
+    pub program: Vec<Block>,
+    last_window: Option<usize>,
+}
+
+impl Stitcher {
+    pub fn push(&mut self, k: usize, a: usize, (lo, hi): (usize, usize), d: Description) {
+        for block in d.program {
+            let reps: Vec<Repetition> = block
+                .repetitions
+                .iter()
+                .map(|r| Repetition { start_frame: r.start_frame + a, end_frame: r.end_frame + a, score: r.score })
+                .filter(|r| (lo..hi).contains(&((r.start_frame + r.end_frame) / 2)))
+                .collect();
+            if let Some(b) = Block::from_repetitions(block.concept, reps) {
+                self.join(k, b);
+            }
+        }
+    }
+
+    fn join(&mut self, k: usize, mut b: Block) {
+        if let Some(prev) = self.program.last_mut() {
+            let (p_end, first) = (prev.repetitions.last().map_or(0, |r| r.end_frame), &mut b.repetitions[0]);
+            if first.start_frame < p_end {
+                let p_start = prev.repetitions.last().map_or(0, |r| r.start_frame);
+                let mid = ((first.start_frame + p_end) / 2).clamp(p_start + 1, first.end_frame.saturating_sub(1).max(p_start + 1));
+                if let Some(r) = prev.repetitions.last_mut() {
+                    r.end_frame = mid;
+                }
+                first.start_frame = mid;
+                first.end_frame = first.end_frame.max(mid + 1);
+                prev.end_frame = mid;
+                b.start_frame = mid;
+            }
+            if prev.concept == b.concept && Some(k) != self.last_window {
+                prev.repetitions.append(&mut b.repetitions);
+                prev.count = prev.repetitions.len();
+                prev.end_frame = b.end_frame;
+                self.last_window = Some(k);
+                return;
+            }
+        }
+        self.last_window = Some(k);
+        self.program.push(b);
+    }
 }
 
 /// Windows [a, b) of `window` frames covering `t_n > window` frames, overlapping by at least a

@@ -42,6 +42,7 @@ pub mod cv;
 mod describer;
 mod description;
 pub mod features;
+pub mod live;
 pub mod metrics;
 pub mod model;
 pub mod phase;
@@ -53,6 +54,7 @@ pub mod train;
 
 pub use describer::{Describer, DEFAULT_BEAM, DEFAULT_WINDOW, MIN_WINDOW};
 pub use description::{Block, Description, Repetition};
+pub use live::{LiveDescriber, LiveEvent, LiveParams};
 pub use model::Model;
 pub use refine::RefineParams;
 

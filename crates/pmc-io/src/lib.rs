@@ -19,6 +19,7 @@ pub mod output;
 pub mod pennaction;
 pub mod repcount;
 pub mod seqjson;
+pub mod stream;
 mod util;
 
 pub use alphapose::read_alphapose;
@@ -40,6 +41,7 @@ pub use pennaction::{is_pennaction_dir, read_pennaction, read_pennaction_dir};
 pub use output::{is_file_output, is_own_temp, DirKind, OutputPlan, Outputs, MODEL_DIR, REPCOUNT_DIR, SEQUENCE_FILES_DIR};
 pub use repcount::{is_repcount_dir, read_repcount, write_repcount};
 pub use seqjson::{read_sequence_json, sequence_json_string, write_item_json, write_sequence_json};
+pub use stream::{StreamFrame, StreamItem, StreamReader};
 
 use std::path::Path;
 

@@ -196,6 +196,8 @@ pub struct RunStats {
     pub frames: usize,
     pub detected: usize,
     pub detector_runs: usize,
+    /// Frames of a live source the tracker had no time for ([`track_live`]).
+    pub dropped: usize,
     /// Seconds spent, decoding included.
     pub seconds: f64,
 }
@@ -217,7 +219,7 @@ pub fn track_video(path: &Path, opts: &PoseOptions, progress: Progress<'_>) -> R
     let total = info.num_frames.map(|n| n.min(last.saturating_add(1)).saturating_sub(first));
     let j = Layout::BlazePose33.num_joints();
     let (mut xy, mut conf) = (vec![], vec![]);
-    let mut stats = RunStats { frames: 0, detected: 0, detector_runs: 0, seconds: 0.0 };
+    let mut stats = RunStats { frames: 0, detected: 0, detector_runs: 0, dropped: 0, seconds: 0.0 };
     while let Some((i, img)) = reader.next_frame()? {
         if i < first {
             continue;
@@ -259,6 +261,108 @@ pub fn track_video(path: &Path, opts: &PoseOptions, progress: Progress<'_>) -> R
         });
     stats.seconds = start.elapsed().as_secs_f64();
     Ok((seq, stats))
+}
+
+/// One frame of [`track_live`], in the source's order.
+#[derive(Clone, Debug, PartialEq)]
+pub enum LiveFrame {
+    /// The 33 landmarks (x, y in full-frame pixels, visibility), or none where nobody was found.
+    Pose(Option<Vec<[f64; 3]>>),
+    /// A frame the tracker had no time for: a newer one had arrived while it was busy.
+    Dropped,
+}
+
+/// Tracks a video file or a capture device (`/dev/video0`) frame by frame, calling
+/// `on_frame(frame number, frame)` for every frame of the source in order. With `realtime` (and
+/// always for a capture device) frames arrive at the source's own rate; a frame that a newer one
+/// replaces while the tracker (or `on_frame`) is busy is given as [`LiveFrame::Dropped`] and
+/// counted, so a slow machine falls behind by dropping frames, never by delay that grows.
+/// Returns the statistics and the source's frame rate.
+pub fn track_live(
+    path: &Path,
+    opts: &PoseOptions,
+    realtime: bool,
+    on_frame: &mut dyn FnMut(usize, LiveFrame) -> Result<()>,
+) -> Result<(RunStats, Option<f64>)> {
+    let start = std::time::Instant::now();
+    let info = video::probe(path)?;
+    let fps = info.fps.unwrap_or(30.0);
+    let mut tracker = PoseTracker::new(opts, fps)?;
+    let mut reader = FrameReader::open_live(path, &info, opts.roi, realtime)?;
+    let (ox, oy) = opts.roi.map(|r| (r.x as f64, r.y as f64)).unwrap_or((0.0, 0.0));
+    let mut stats = RunStats { frames: 0, detected: 0, detector_runs: 0, dropped: 0, seconds: 0.0 };
+    let mut track = |i: usize, img: &Image, stats: &mut RunStats| -> Result<LiveFrame> {
+        let r = tracker.process(i, img)?;
+        stats.frames += 1;
+        stats.detector_runs += r.detector_ran as usize;
+        stats.detected += r.landmarks.is_some() as usize;
+        Ok(LiveFrame::Pose(r.landmarks.map(|l| l.into_iter().map(|p| [p[0] + ox, p[1] + oy, p[2]]).collect())))
+    };
+    if !(realtime || video::is_capture_device(path)) {
+        while let Some((i, img)) = reader.next_frame()? {
+            on_frame(i, track(i, &img, &mut stats)?)?;
+        }
+    } else {
+        use std::sync::{Arc, Condvar, Mutex};
+        // The newest decoded frame waits here; the decoding thread replaces it when the
+        // tracker has not taken it yet.
+        type Slot = (Option<(usize, Image)>, Option<Result<()>>);
+        let slot: Arc<(Mutex<Slot>, Condvar)> = Arc::new((Mutex::new((None, None)), Condvar::new()));
+        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let feeder = {
+            let (slot, stop) = (slot.clone(), stop.clone());
+            std::thread::spawn(move || {
+                let end = loop {
+                    if stop.load(std::sync::atomic::Ordering::Relaxed) {
+                        break Ok(());
+                    }
+                    match reader.next_frame() {
+                        Ok(Some(f)) => {
+                            let (m, cv) = &*slot;
+                            m.lock().unwrap_or_else(|e| e.into_inner()).0 = Some(f);
+                            cv.notify_one();
+                        }
+                        Ok(None) => break Ok(()),
+                        Err(e) => break Err(e),
+                    }
+                };
+                let (m, cv) = &*slot;
+                m.lock().unwrap_or_else(|e| e.into_inner()).1 = Some(end);
+                cv.notify_one();
+            })
+        };
+        let mut next = 0usize;
+        let result = loop {
+            let (frame, end) = {
+                let (m, cv) = &*slot;
+                let mut g = m.lock().unwrap_or_else(|e| e.into_inner());
+                while g.0.is_none() && g.1.is_none() {
+                    g = cv.wait(g).unwrap_or_else(|e| e.into_inner());
+                }
+                (g.0.take(), if g.0.is_none() { g.1.take() } else { None })
+            };
+            if let Some((i, img)) = frame {
+                let dropped = (next..i).try_for_each(|k| on_frame(k, LiveFrame::Dropped));
+                stats.dropped += i - next;
+                next = i + 1;
+                if let Err(e) = dropped.and_then(|_| track(i, &img, &mut stats)).and_then(|f| on_frame(i, f)) {
+                    break Err(e);
+                }
+            }
+            if let Some(end) = end {
+                break end;
+            }
+        };
+        // On an error here the decoder stops at its next frame (its reader, dropped, ends ffmpeg).
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        let _ = feeder.join();
+        result?;
+    }
+    if stats.frames == 0 {
+        return Err(Error::new(path, "no frames"));
+    }
+    stats.seconds = start.elapsed().as_secs_f64();
+    Ok((stats, info.fps))
 }
 
 /// Reads a video as BlazePose-33 keypoints in full-frame pixels.

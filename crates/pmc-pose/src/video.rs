@@ -65,13 +65,35 @@ fn parse_rate(s: &str) -> Option<f64> {
     (a > 0.0 && b > 0.0).then(|| a / b)
 }
 
+/// Whether `path` names a capture device (`/dev/video0`), read through ffmpeg's `v4l2` input.
+pub fn is_capture_device(path: &Path) -> bool {
+    path.starts_with("/dev/")
+}
+
+/// ffmpeg's input options for `path`: the `v4l2` demuxer for a capture device, and with
+/// `realtime` a file is read at its own frame rate (`-re`).
+fn input_args(path: &Path, realtime: bool) -> Vec<&'static str> {
+    if is_capture_device(path) {
+        vec!["-f", "v4l2"]
+    } else if realtime {
+        vec!["-re"]
+    } else {
+        vec![]
+    }
+}
+
 /// Size, frame rate and frame count of the first video stream.
 pub fn probe(path: &Path) -> Result<VideoInfo> {
-    if !path.is_file() {
+    if is_capture_device(path) {
+        if !path.exists() {
+            return Err(Error::new(path, "no such capture device"));
+        }
+    } else if !path.is_file() {
         return Err(Error::new(path, "no such file"));
     }
     let out = Command::new("ffprobe")
         .args(["-v", "error", "-select_streams", "v:0", "-show_entries", "stream=width,height,avg_frame_rate,r_frame_rate,nb_frames", "-of", "json"])
+        .args(input_args(path, false))
         .arg(path)
         .stdin(Stdio::null())
         .output()
@@ -115,6 +137,12 @@ pub struct FrameReader {
 impl FrameReader {
     /// Starts decoding `path`; with `roi`, ffmpeg crops each frame to it (clipped to the frame).
     pub fn open(path: &Path, info: &VideoInfo, roi: Option<Roi>) -> Result<FrameReader> {
+        FrameReader::open_live(path, info, roi, false)
+    }
+
+    /// [`FrameReader::open`] for live use: a capture device (`/dev/video0`), or with `realtime`
+    /// a file decoded no faster than its own frame rate.
+    pub fn open_live(path: &Path, info: &VideoInfo, roi: Option<Roi>, realtime: bool) -> Result<FrameReader> {
         // OpenCV (and so most Python MediaPipe pipelines) converts YUV with the BT.601 matrix
         // whatever the stream's tag says; do the same so keypoints match theirs.
         let (mut w, mut h) = (info.width, info.height);
@@ -131,7 +159,7 @@ impl FrameReader {
             filter.push_str(&format!(",crop={w}:{h}:{}:{}", r.x, r.y));
         }
         let mut cmd = Command::new("ffmpeg");
-        cmd.args(["-v", "error", "-nostdin", "-i"]).arg(path).args(["-map", "0:v:0", "-fps_mode", "passthrough"]);
+        cmd.args(["-v", "error", "-nostdin"]).args(input_args(path, realtime)).arg("-i").arg(path).args(["-map", "0:v:0", "-fps_mode", "passthrough"]);
         cmd.args(["-vf", &filter]);
         cmd.args(["-f", "rawvideo", "-pix_fmt", "rgb24", "-"]);
         let child = cmd

@@ -6,13 +6,15 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 #[derive(clap::Args)]
-#[command(after_help = "Examples:\n  pmc bench primitives\n  pmc bench primitives ../shared/data/repcount_dev --repeat 3\n  pmc bench describe\n  pmc bench long\n  pmc bench long --frames 200000")]
+#[command(after_help = "Examples:\n  pmc bench primitives\n  pmc bench primitives ../shared/data/repcount_dev --repeat 3\n  pmc bench describe\n  pmc bench long\n  pmc bench long --frames 200000\n  RAYON_NUM_THREADS=1 pmc bench live")]
 pub struct Args {
     /// What to benchmark: `primitives` (extraction at default settings) or `describe` (one
     /// 1800-frame sequence end to end with the bundled model: load, primitives, network, decode,
     /// align) or `long` (one sequence of 10k, 100k and 1M frames described: time and peak
     /// memory, each in its own process).
-    #[arg(value_parser = ["primitives", "describe", "long"])]
+    /// `live`: the live describer over a one-hour stream, speed and peak memory at 10 and 60
+    /// minutes.
+    #[arg(value_parser = ["primitives", "describe", "long", "live"])]
     pub what: String,
     /// A RepCount-layout dataset (default ../shared/data/repcount_dev).
     pub dataset: Option<PathBuf>,
@@ -36,6 +38,9 @@ use super::bench_long::peak_rss_kib;
 pub fn run(a: Args) -> Result<()> {
     if a.what == "describe" {
         return super::describe::bench(a.dataset, a.model, a.repeat);
+    }
+    if a.what == "live" {
+        return super::bench_live::run(&a.dataset, &a.model);
     }
     if a.what == "long" {
         return match a.frames {

@@ -11,6 +11,8 @@ use std::time::Instant;
 #[derive(clap::Args)]
 #[command(after_help = "Examples:\n  pmc describe ../shared/data/sports2d_demo/reference_keypoints_mediapipe_box_person.json\n  pmc describe ../shared/data/repcount_dev --json > programs.jsonl\n  pmc describe clip.json --model models/mine\n  pmc describe ../shared/data/sports2d_demo/sports2d_demo.mp4 --roi 360,0,640,600 --frames 0-119 --json")]
 pub struct Args {
+    /// Keypoint file or dataset, video file; with --live also `-` (a JSON Lines keypoint stream
+    /// on stdin) or a capture device (`/dev/video0`).
     pub input: PathBuf,
     /// Input format (auto: detected from the path and content).
     #[arg(long, default_value = "auto", value_parser = common::parse_format)]
@@ -36,6 +38,15 @@ pub struct Args {
     /// Video input: BlazePose landmark model, lite, full or heavy.
     #[arg(long, default_value = "full", value_parser = super::pose::parse_model, help_heading = "Video input")]
     pub pose_model: pmc_pose::ModelKind,
+    /// Describe as the frames come: one line per event (a repetition completed, a block started
+    /// or ended, a revision of what was reported) as it happens, then the program. A file is
+    /// read at full speed and gives the program the live path gives (README: Live description).
+    #[arg(long, help_heading = "Live")]
+    pub live: bool,
+    /// With --live and a video file: play it at its own frame rate, as a camera would deliver it
+    /// (frames the pose front end has no time for are dropped, and counted on stderr).
+    #[arg(long, requires = "live", help_heading = "Live")]
+    pub realtime: bool,
     /// Describe only shard K of N (1 <= K <= N) of a dataset's sequences: those whose name's
     /// FNV-1a 64-bit hash mod N is K - 1 (README: Large corpora).
     #[arg(long, value_name = "K/N", value_parser = common::Shard::parse)]
@@ -91,7 +102,28 @@ pub fn run(a: Args) -> Result<()> {
     if a.single {
         model = model.without_voters()?;
     }
-    let ds = if a.format == Format::Auto && pmc_pose::is_video_path(&a.input) {
+    let is_video = a.format == Format::Auto && (pmc_pose::is_video_path(&a.input) || pmc_pose::video::is_capture_device(&a.input));
+    if a.live {
+        if a.shard.is_some() || (a.frames.is_some() && is_video) {
+            anyhow::bail!("--shard and --frames do not apply to --live (a live source is read from its start)");
+        }
+        let source = if a.input.as_os_str() == "-" {
+            super::live::Source::Stdin
+        } else if is_video {
+            let opts = pmc_pose::PoseOptions { model: a.pose_model, roi: a.roi, frames: a.frames, ..pmc_pose::PoseOptions::default() };
+            super::live::Source::Video { path: &a.input, opts, realtime: a.realtime }
+        } else {
+            if a.realtime {
+                anyhow::bail!("{}: --realtime applies to video input only (a keypoint file is read at full speed)", a.input.display());
+            }
+            super::live::Source::File { path: &a.input, format: a.format }
+        };
+        if !matches!(source, super::live::Source::Video { .. }) && (a.roi.is_some() || a.frames.is_some()) {
+            anyhow::bail!("{}: --roi and --frames apply to video input only", a.input.display());
+        }
+        return super::live::run(source, &a.describe.describer(&model), a.json);
+    }
+    let ds = if is_video {
         let opts = pmc_pose::PoseOptions {
             model: a.pose_model,
             roi: a.roi,

@@ -26,6 +26,55 @@ pub enum EvalCmd {
     /// Synthesis -> description round trip: random programs synthesised, written as .npy,
     /// described back; exact-transcript and right-concept rates, continuity.
     Roundtrip(super::roundtrip::Args),
+    /// The live describer against the offline one on labelled datasets: agreement of the final
+    /// programs, edit distance to the truth, latency of the repetition events, revisions.
+    Live(LiveArgs),
+}
+
+#[derive(clap::Args)]
+#[command(after_help = "Example:\n  pmc eval live ../shared/data/repcount_dev ../shared/data/repcount_dev_mix")]
+pub struct LiveArgs {
+    /// Labelled datasets (RepCount layout: annotated repetitions).
+    #[arg(required = true, num_args = 1..)]
+    pub dataset: Vec<PathBuf>,
+    /// Input format (auto: detected from the path and content).
+    #[arg(long, default_value = "auto", value_parser = common::parse_format)]
+    pub format: Format,
+    /// Model directory; default: the bundled model.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// Print the reports as JSON (one object per dataset).
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn run_live(a: LiveArgs) -> Result<()> {
+    let model = super::describe::load_model(&a.model)?;
+    let describer = pmc_describe::Describer::new(&model);
+    for dir in &a.dataset {
+        let ds = common::read(dir, a.format)?;
+        anyhow::ensure!(ds.items.iter().any(|it| it.labels.is_some()), "{}: no labelled sequences (annotated repetitions) to measure", dir.display());
+        let bar = super::progress::sequences("live", ds.len());
+        let r = pmc_describe::live::evaluate(&describer, pmc_describe::LiveParams::default(), &ds.items, &mut |i, _| bar.set_position(i as u64))?;
+        bar.finish_and_clear();
+        if a.json {
+            let mut v = serde_json::to_value(&r)?;
+            if let Some(o) = v.as_object_mut() {
+                o.insert("dataset".into(), dir.display().to_string().into());
+            }
+            println!("{}", serde_json::to_string(&v)?);
+            continue;
+        }
+        let n = r.sequences.max(1) as f64;
+        println!("live vs offline: {} ({} sequences{})", dir.display(), r.sequences, if r.skipped > 0 { format!(", {} without any detection skipped", r.skipped) } else { String::new() });
+        println!("  final program = offline    {:>4} / {}  ({:.1}%; identical spans too: {})", r.final_same_tokens, r.sequences, 100.0 * r.final_same_tokens as f64 / n, r.final_identical);
+        println!("  reported = offline         {:>4} / {}  (the repetition events alone, before revisions)", r.reported_same_tokens, r.sequences);
+        println!("  NormED vs truth            offline {:.3}   final {:.3}   reported {:.3}", r.normed_offline, r.normed_final, r.normed_reported);
+        println!("  latency (true end -> event) median {:.2} s   p90 {:.2} s   mean {:.2} s   ({} of {} true repetitions matched by an event)", r.latency_median_s, r.latency_p90_s, r.latency_mean_s, r.matched_repetitions, r.true_repetitions);
+        println!("  revisions                  {} ({} renamed, {} added, {} removed) in {} sequences; {} events in all", r.revisions, r.renamed, r.added, r.removed, r.revised_sequences, r.events);
+        println!("  speed                      {:.0}x real time on this thread ({:.0} s of stream in {:.1} s)", r.stream_s / r.live_s.max(1e-9), r.stream_s, r.live_s);
+    }
+    Ok(())
 }
 
 #[derive(clap::Args)]
@@ -77,6 +126,7 @@ pub fn run(a: Args) -> Result<()> {
         EvalCmd::Synthesis(s) => super::eval_synthesis::run_synthesis(s),
         EvalCmd::TrainClassifier(t) => super::eval_synthesis::run_train(t),
         EvalCmd::Roundtrip(r) => super::roundtrip::run(r),
+        EvalCmd::Live(l) => run_live(l),
     }
 }
 
