@@ -234,6 +234,49 @@ mod tests {
         assert!(matches!(r.line(&frame(100.1, 17)).unwrap(), Some(StreamItem::Frames { missing: 0, .. })));
     }
 
+    /// Mutated real-looking lines (bit flips, truncations, inserted bytes and numbers) never
+    /// panic, and every error is one line; the reader goes on after each.
+    #[test]
+    fn mutated_lines_are_errors_or_frames_never_panics() {
+        let mut rng = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = || {
+            rng ^= rng >> 12;
+            rng ^= rng << 25;
+            rng ^= rng >> 27;
+            rng.wrapping_mul(0x2545_F491_4F6C_DD1D)
+        };
+        let mut r = StreamReader::new();
+        r.line("{\"layout\": \"coco17\", \"fps\": 30}").unwrap();
+        let (mut ok, mut bad) = (0, 0);
+        for i in 0..4000 {
+            let mut b = frame(i as f64 / 30.0, 17).into_bytes();
+            for _ in 0..1 + next() % 3 {
+                if b.is_empty() {
+                    b.push(b'{');
+                }
+                let k = (next() % b.len() as u64) as usize;
+                match next() % 5 {
+                    0 => b[k] ^= 1 << (next() % 8),
+                    1 => b.truncate(k),
+                    2 => b.insert(k, b"{}[],:\"0-.e9n\n\xff"[(next() % 15) as usize]),
+                    3 => {
+                        let w = ["1e999", "-1", "NaN", "null", "[]", "2", "1e308", "\"x\""][(next() % 8) as usize];
+                        b.splice(k..k, w.bytes());
+                    }
+                    _ => b.truncate(b.len().saturating_sub(1)),
+                }
+            }
+            match r.line(&String::from_utf8_lossy(&b)) {
+                Ok(_) => ok += 1,
+                Err(e) => {
+                    assert!(!e.contains('\n') && !e.is_empty(), "{e:?}");
+                    bad += 1;
+                }
+            }
+        }
+        assert!(ok > 50 && bad > 100, "{ok} good, {bad} bad");
+    }
+
     #[test]
     fn layout_from_the_first_frame_and_missing_joints() {
         let mut r = StreamReader::new();
