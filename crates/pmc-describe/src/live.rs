@@ -6,22 +6,23 @@
 //!
 //! * **Quick readings.** Every [`LiveParams::step_s`] seconds of stream, the committee's first
 //!   model describes the last [`LiveParams::lookback_s`] seconds (the network's counts, without
-//!   the count refinement). A repetition of that reading
-//!   that ends at least [`LiveParams::guard_s`] before the newest frame, and lies wholly after
-//!   every repetition already reported, is reported at once ([`LiveEvent::Repetition`], not
+//!   the count refinement). A repetition of that reading that ends at least
+//!   [`LiveParams::guard_s`] before the newest frame, and whose middle is after every repetition
+//!   already reported, is reported at once ([`LiveEvent::Repetition`], not
 //!   committed), with block start and end events around runs of one concept.
 //! * **Authoritative readings.** The full describer (committee, count refinement, span
 //!   classifier) reads the stream in the offline path's windows of `W` frames overlapping by a
-//!   quarter: a window is read as soon as it is complete, and at the end of the stream. Its
+//!   quarter: a window is read once the frame after it arrives, and at the end of the stream. Its
 //!   repetitions are committed, exactly as the offline windowed description stitches them
 //!   ([`Stitcher`]); where they differ from what quick readings reported, a
 //!   [`LiveEvent::Revision`] says so (renamed, added, removed). Committed readings never change.
 //!
 //! So the final program is the offline path's program wherever the stream fits in one window
 //! (100 s at 30 fps, every RepCount video), and is stitched from fixed-stride windows beyond
-//! (the offline path spreads its windows over a length it knows in advance). State is bounded:
-//! at most `W` frames of keypoints and the uncommitted quick repetitions; the committed program
-//! itself grows by one small record per repetition.
+//! (the offline path spreads its windows over a length it knows in advance); a window there that
+//! cannot be described (a joint never detected in it, say) reads as nothing and the stream goes
+//! on. State is bounded: at most `W` + 1 frames of keypoints and the uncommitted quick
+//! repetitions; the committed program itself grows by one small record per repetition.
 //!
 //! Events depend on the frames only, never on how they were chunked: readings happen at fixed
 //! frame numbers.
@@ -217,7 +218,7 @@ impl<'m> LiveDescriber<'m> {
         self.revisions
     }
 
-    /// Frames of keypoints held now (at most the describer's window).
+    /// Frames of keypoints held now (at most the describer's window and one).
     pub fn buffered_frames(&self) -> usize {
         self.frames - self.buf_start
     }
@@ -253,10 +254,16 @@ impl<'m> LiveDescriber<'m> {
         self.conf.extend_from_slice(conf);
         self.frames += 1;
         let mut events = Vec::new();
-        if self.frames == self.k * self.stride + self.window {
+        // A window is read when the frame after it arrives, so that a stream of exactly one
+        // window is read whole at its end, as offline.
+        if self.frames == self.k * self.stride + self.window + 1 {
             self.read_window(false, &mut events)?;
         }
-        if self.frames % self.step == 0 {
+        if self.k > 0 {
+            // What the next window and the quick readings need; nothing older.
+            self.buf_start_at((self.k * self.stride).min(self.frames.saturating_sub(self.lookback)));
+        }
+        if self.frames.is_multiple_of(self.step) {
             self.quick_reading(&mut events)?;
         }
         Ok(events)
@@ -311,10 +318,17 @@ impl<'m> LiveDescriber<'m> {
         let d = if a == 0 && last {
             // The whole stream in one window: exactly the offline description.
             self.describer.describe(&seq)?
-        } else if (0..seq.num_frames()).all(|t| !seq.frame_detected(t)) {
-            Description { name: String::new(), num_frames: b - a, program: Vec::new(), reason: Some("no joint is detected".into()) }
         } else {
-            self.describer.describe_prepared(&crate::features::prepare(&seq)?)?
+            let nothing = |why: String| Description { name: String::new(), num_frames: b - a, program: Vec::new(), reason: Some(why) };
+            if (0..seq.num_frames()).all(|t| !seq.frame_detected(t)) {
+                nothing("no joint is detected".into())
+            } else {
+                match crate::features::prepare(&seq).and_then(|p| self.describer.describe_prepared(&p)) {
+                    Ok(d) => d,
+                    Err(DescribeError::Input(why)) => nothing(format!("frames {a}-{}: {why}", b - 1)),
+                    Err(e) => return Err(e),
+                }
+            }
         };
         self.reason = d.reason.clone().or(self.reason.take());
         // The centre part ends at the middle of the overlap with the next window.
@@ -330,9 +344,6 @@ impl<'m> LiveDescriber<'m> {
         let boundary = if last { usize::MAX } else { all.get(upto).map_or(hi, |(_, r)| r.start_frame.min(hi)) };
         self.reconcile(&all[self.reconciled.min(upto)..upto], boundary, events);
         self.reconciled = upto;
-        if !last {
-            self.buf_start_at((self.k * self.stride).min(self.frames.saturating_sub(self.lookback)));
-        }
         Ok(())
     }
 
@@ -536,11 +547,15 @@ pub fn evaluate(
     let mut lat = Vec::new();
     let ned = |pred: &[String], truth: &[String]| crate::metrics::edit_distance(pred, truth) as f64 / truth.len().max(1) as f64;
     for (i, it) in items.iter().enumerate() {
-        let Some(labels) = &it.labels else { continue };
+        let Some(labels) = &it.labels else {
+            progress(i + 1, items.len());
+            continue;
+        };
         let seq = &it.sequence;
         if (0..seq.num_frames()).all(|t| !seq.frame_detected(t)) {
             // Nobody in any frame (`pmc describe` skips such a dataset entry too).
             rep.skipped += 1;
+            progress(i + 1, items.len());
             continue;
         }
         let name = &seq.source.name;

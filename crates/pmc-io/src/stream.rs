@@ -120,7 +120,7 @@ impl StreamReader {
         let fps = self.fps();
         let t0 = self.t0.unwrap_or(t);
         let n = ((t - t0) * fps).round();
-        if !(n.abs() < 1e12) {
+        if n.abs() >= 1e12 {
             return Err(format!("time stamp {t} is too far from the first ({t0})"));
         }
         let n = n as i64;
