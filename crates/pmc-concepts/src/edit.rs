@@ -496,3 +496,291 @@ pub fn parse_ops(s: &str, known: &[String]) -> Result<Vec<EditOp>> {
     }
     Ok(ops)
 }
+
+/// Why a sequence cannot be opened for editing; one line that names the sequence.
+#[derive(Debug)]
+pub enum EditorError {
+    /// Preprocessing or primitive extraction failed: `NAME: ERROR` (the error with its causes).
+    Prepare { name: String, error: Error },
+    /// The description holds no repetition: `NAME: nothing to edit: REASON` where the description
+    /// says why, `NAME: no repetitions found to edit` otherwise.
+    NothingToEdit { name: String, reason: Option<String> },
+}
+
+impl std::fmt::Display for EditorError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            EditorError::Prepare { name, error } => {
+                // The whole chain, as the CLI prints a context and its causes.
+                write!(f, "{name}")?;
+                let mut cause: Option<&dyn std::error::Error> = Some(error);
+                while let Some(c) = cause {
+                    write!(f, ": {c}")?;
+                    cause = c.source();
+                }
+                Ok(())
+            }
+            EditorError::NothingToEdit { name, reason: Some(why) } => write!(f, "{name}: nothing to edit: {why}"),
+            EditorError::NothingToEdit { name, reason: None } => write!(f, "{name}: no repetitions found to edit"),
+        }
+    }
+}
+
+impl std::error::Error for EditorError {}
+
+/// A sequence ready to edit: its primitives (in the description model's space) and its
+/// [`Timeline`] from a description. The one way to edit real motion: open it ([`Editor::new`]),
+/// apply operations or a whole new program, [`Editor::render`] the result.
+///
+/// Edits are atomic: an operation list or program that fails leaves the editor as it was.
+/// Cloning an editor is cheap next to opening one (no preprocessing or extraction), so a caller
+/// editing one input several ways can open it once and clone it per edit.
+#[derive(Clone, Debug)]
+pub struct Editor {
+    name: String,
+    fps: Option<f64>,
+    faces_left: bool,
+    primitives: ConcreteProgram,
+    old: Program,
+    timeline: Timeline,
+}
+
+/// What [`Editor::new_with`] computes before the description.
+struct Opened {
+    name: String,
+    fps: Option<f64>,
+    faces_left: bool,
+    primitives: ConcreteProgram,
+}
+
+/// An edit rendered: the output program and its repetitions, not yet executed into keypoints (so
+/// a caller can refuse one that is too long first).
+#[derive(Clone, Debug)]
+pub struct Edited {
+    /// The output program; `repetitions[i].real` tells kept repetitions from synthesised ones.
+    pub synthesis: Synthesis,
+    /// The output's name: the input's with ` (edited)`.
+    pub name: String,
+}
+
+impl Edited {
+    /// Frames of the output.
+    pub fn num_frames(&self) -> usize {
+        self.synthesis.program.num_frames
+    }
+
+    /// Repetitions kept from the input (real primitives).
+    pub fn kept(&self) -> usize {
+        self.synthesis.repetitions.iter().filter(|r| r.real).count()
+    }
+
+    /// Repetitions synthesised.
+    pub fn synthesised(&self) -> usize {
+        self.synthesis.repetitions.len() - self.kept()
+    }
+
+    /// The edited keypoints (canonical, fully observed), named [`Edited::name`].
+    pub fn sequence(&self) -> Result<pmc_motion::Sequence> {
+        let mut s = self.synthesis.sequence()?;
+        s.source.name = self.name.clone();
+        Ok(s)
+    }
+}
+
+impl Editor {
+    /// Opens `seq` with its description (from a `Describer`, or
+    /// [`crate::describe::description_from_labels`]): the description model's preprocessing,
+    /// primitives, the timeline. A description without repetitions is refused
+    /// ([`EditorError::NothingToEdit`]).
+    pub fn new(seq: &pmc_motion::Sequence, desc: &Description) -> std::result::Result<Editor, EditorError> {
+        Editor::open(seq)?.with(desc)
+    }
+
+    /// [`Editor::new`] with the description made by `describe`, called once the sequence is
+    /// prepared and cut into primitives (so those errors come first, before e.g. a missing model).
+    pub fn new_with<E: From<EditorError>>(
+        seq: &pmc_motion::Sequence,
+        describe: impl FnOnce() -> std::result::Result<Description, E>,
+    ) -> std::result::Result<Editor, E> {
+        let opened = Editor::open(seq)?;
+        let desc = describe()?;
+        Ok(opened.with(&desc)?)
+    }
+
+    fn open(seq: &pmc_motion::Sequence) -> std::result::Result<Opened, EditorError> {
+        let name = seq.source.name.clone();
+        let failed = |error: Error| EditorError::Prepare { name: name.clone(), error };
+        let prep = crate::describe::prepare(seq).map_err(failed)?;
+        let primitives = crate::describe::primitives(&prep).map_err(failed)?;
+        Ok(Opened { faces_left: crate::describe::faces_left(&prep), fps: seq.fps, primitives, name })
+    }
+
+    /// The input's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The program as edited so far.
+    pub fn program(&self) -> Program {
+        self.timeline.program()
+    }
+
+    /// The input's program (before any edit).
+    pub fn old_program(&self) -> &Program {
+        &self.old
+    }
+
+    /// The timeline as edited so far (its items, e.g. to estimate the output's length).
+    pub fn timeline(&self) -> &Timeline {
+        &self.timeline
+    }
+
+    /// The input's primitives.
+    pub fn primitives(&self) -> &ConcreteProgram {
+        &self.primitives
+    }
+
+    /// Whether the input faces left (new repetitions are then drawn from the mirrored library).
+    pub fn faces_left(&self) -> bool {
+        self.faces_left
+    }
+
+    /// The frame rate an edit renders at by default: the input's, or the library's where the input
+    /// records none.
+    pub fn fps(&self, lib: &ConceptLibrary) -> f64 {
+        self.fps.unwrap_or(lib.fps)
+    }
+
+    /// Default render options: [`SynthOptions::default`] at [`Editor::fps`].
+    pub fn options(&self, lib: &ConceptLibrary) -> SynthOptions {
+        SynthOptions { fps: self.fps(lib), ..SynthOptions::default() }
+    }
+
+    /// Parses operations ([`parse_ops`]) and applies them in order (concepts must be in `known`,
+    /// the library's names). Returns the operations applied.
+    pub fn apply_ops(&mut self, ops: &str, known: &[String]) -> Result<Vec<EditOp>> {
+        let ops = parse_ops(ops, known)?;
+        let mut t = self.timeline.clone();
+        for op in &ops {
+            t.apply(op, known)?;
+        }
+        self.timeline = t;
+        Ok(ops)
+    }
+
+    /// Applies one operation.
+    pub fn apply(&mut self, op: &EditOp, known: &[String]) -> Result<()> {
+        let mut t = self.timeline.clone();
+        t.apply(op, known)?;
+        self.timeline = t;
+        Ok(())
+    }
+
+    /// Turns the current program into `new` ([`Timeline::apply_program`]). Returns the operations
+    /// applied.
+    pub fn apply_program(&mut self, new: &Program, known: &[String]) -> Result<Vec<EditOp>> {
+        let mut t = self.timeline.clone();
+        let ops = t.apply_program(new, known)?;
+        self.timeline = t;
+        Ok(ops)
+    }
+
+    /// Renders the edit ([`Timeline::render`]) at `opts` as given (start from
+    /// [`Editor::options`] for the input's frame rate). The library faces right; where the input
+    /// faces left it is mirrored first, so new repetitions take the input's facing.
+    pub fn render(&self, lib: &ConceptLibrary, opts: &SynthOptions) -> Result<Edited> {
+        let mirrored;
+        let lib = if self.faces_left {
+            mirrored = lib.mirrored();
+            &mirrored
+        } else {
+            lib
+        };
+        let synthesis = self.timeline.render(lib, opts)?;
+        Ok(Edited { synthesis, name: format!("{} (edited)", self.name) })
+    }
+
+    /// The input's reconstruction from its primitives (the "before" of a side-by-side).
+    pub fn before(&self) -> std::result::Result<pmc_motion::Sequence, pmc_primitives::Error> {
+        self.primitives.execute()
+    }
+}
+
+impl Opened {
+    fn with(self, desc: &Description) -> std::result::Result<Editor, EditorError> {
+        let timeline = Timeline::new(&self.primitives, desc);
+        if timeline.blocks().is_empty() {
+            return Err(EditorError::NothingToEdit { name: self.name, reason: desc.reason.clone() });
+        }
+        Ok(Editor { old: timeline.program(), timeline, name: self.name, fps: self.fps, faces_left: self.faces_left, primitives: self.primitives })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::describe::description_from_labels;
+
+    fn bundled() -> ConceptLibrary {
+        ConceptLibrary::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/default/concepts.json"))
+            .expect("bundled library")
+    }
+
+    #[test]
+    fn editor_edits_a_labelled_sequence_and_refuses_one_without_repetitions() {
+        let cfg = pmc_sim::SimConfig {
+            exercises: vec!["squat".into(), "jump_jack".into(), "push_up".into()],
+            ..pmc_sim::SimConfig::default()
+        };
+        let prog = vec![("squat".to_string(), 3), ("jump_jack".to_string(), 4)];
+        let (seq, labels) = pmc_sim::simulate_sequence(&prog, &cfg, &mut ChaCha8Rng::seed_from_u64(11)).unwrap();
+        let desc = description_from_labels(&labels, &seq.source.name, seq.num_frames());
+        let lib = bundled();
+        let names = lib.names();
+        let opened = Editor::new(&seq, &desc).unwrap();
+        assert_eq!(opened.old_program().to_string(), "squat x3; jump_jack x4");
+        assert_eq!(opened.fps(&lib), seq.fps.unwrap_or(lib.fps));
+
+        // No edit: the output is the input's reconstruction, every repetition kept.
+        let same = opened.render(&lib, &opened.options(&lib)).unwrap();
+        let (a, b) = (same.sequence().unwrap(), opened.before().unwrap());
+        assert_eq!(a.positions(), b.positions());
+        assert_eq!((same.kept(), same.synthesised()), (7, 0));
+
+        // A count change: two squats synthesised, the rest kept; the output is named and as long
+        // as its program.
+        let mut ed = opened.clone();
+        let ops = ed.apply_ops("count 1 5", &names).unwrap();
+        assert_eq!(ops, vec![EditOp::Count { block: 1, count: 5 }]);
+        assert_eq!(ed.program().to_string(), "squat x5; jump_jack x4");
+        assert_eq!(ed.old_program().to_string(), "squat x3; jump_jack x4");
+        let out = ed.render(&lib, &SynthOptions { seed: 3, ..ed.options(&lib) }).unwrap();
+        assert_eq!((out.kept(), out.synthesised()), (7, 2));
+        let s = out.sequence().unwrap();
+        assert_eq!(s.num_frames(), out.num_frames());
+        assert!(s.num_frames() > b.num_frames());
+        assert_eq!(s.source.name, format!("{} (edited)", ed.name()));
+
+        // A whole program; a failing edit leaves the editor as it was.
+        ed.apply_program(&Program::parse("jump_jack x2", &names).unwrap(), &names).unwrap();
+        assert_eq!(ed.program().to_string(), "jump_jack x2");
+        assert!(ed.apply_ops("count 1 3; delete 9", &names).unwrap_err().to_string().contains("block 9"));
+        assert!(ed.apply_ops("count 1 3; insert 1 moonwalk x2", &names).is_err());
+        assert_eq!(ed.program().to_string(), "jump_jack x2");
+
+        // Nothing to edit.
+        let empty = Description { program: vec![], reason: Some("the input does not move".into()), ..desc.clone() };
+        let e = Editor::new(&seq, &empty).unwrap_err().to_string();
+        assert_eq!(e, format!("{}: nothing to edit: the input does not move", seq.source.name));
+        let e = Editor::new(&seq, &Description { reason: None, ..empty }).unwrap_err().to_string();
+        assert_eq!(e, format!("{}: no repetitions found to edit", seq.source.name));
+        // new_with describes once the input is prepared: one too short for primitives fails first,
+        // naming the sequence.
+        let r: std::result::Result<Editor, EditorError> = Editor::new_with(&seq, || Ok(desc.clone()));
+        assert_eq!(r.unwrap().program().to_string(), "squat x3; jump_jack x4");
+        let short = seq.slice(0, 3);
+        let e = Editor::new_with(&short, || -> std::result::Result<Description, EditorError> { panic!("described first") }).unwrap_err();
+        assert!(matches!(e, EditorError::Prepare { .. }), "{e}");
+        assert!(e.to_string().starts_with(&format!("{}: ", short.source.name)) && !e.to_string().contains('\n'), "{e}");
+    }
+}

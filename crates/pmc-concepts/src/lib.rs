@@ -34,7 +34,7 @@ pub mod program;
 pub mod roundtrip;
 pub mod synth;
 
-pub use edit::{EditOp, Timeline};
+pub use edit::{EditOp, Edited, Editor, EditorError, Timeline};
 pub use library::{Align, ConceptLibrary, ConceptMode, ConceptModel, ConceptReport, Fallback, LearnParams, Occurrence, StartPoses};
 pub use program::{BlockSpec, Program};
 pub use synth::{max_frame_step, synthesize, StartPose, SynthOptions, Synthesis};

@@ -6,8 +6,8 @@ use super::common;
 use super::concepts::{load_library, load_model};
 use super::synthesize::read_program;
 use anyhow::{anyhow, Context as _, Result};
-use pmc_concepts::describe::{description_from_labels, faces_left, prepare, primitives};
-use pmc_concepts::edit::{parse_ops, Item, Timeline};
+use pmc_concepts::describe::description_from_labels;
+use pmc_concepts::edit::{Editor, Item, Timeline};
 use pmc_concepts::{max_frame_step, SynthOptions};
 use pmc_io::Format;
 use pmc_motion::{CoordSpace, Sequence};
@@ -106,56 +106,42 @@ pub fn run(a: Args) -> Result<()> {
         None => return Err(anyhow!("{} holds {} sequences: pick one with --sequence NAME", a.input.display(), ds.len())),
     };
     let seq = &item.sequence;
-    let name = seq.source.name.clone();
-    let prep = prepare(seq).with_context(|| name.clone())?;
-    let cp = primitives(&prep).with_context(|| name.clone())?;
-    let desc = if a.use_labels {
-        let l = item.labels.as_ref().ok_or_else(|| anyhow!("{name} has no labels (drop --use-labels to describe it)"))?;
-        description_from_labels(l, &name, seq.num_frames())
-    } else {
-        let model = load_model(&a.model)?
-            .ok_or_else(|| anyhow!("no description model (models/default or --model DIR); use --use-labels for labelled input"))?;
-        a.describe.describer(&model).describe(seq).with_context(|| name.clone())?
-    };
-    let mut tl = Timeline::new(&cp, &desc);
-    if tl.blocks().is_empty() {
-        return Err(match &desc.reason {
-            Some(why) => anyhow!("{name}: nothing to edit: {why}"),
-            None => anyhow!("{name}: no repetitions found to edit"),
-        });
-    }
-    let old = tl.program();
+    let mut ed = Editor::new_with(seq, || -> Result<_> {
+        let name = &seq.source.name;
+        Ok(if a.use_labels {
+            let l = item.labels.as_ref().ok_or_else(|| anyhow!("{name} has no labels (drop --use-labels to describe it)"))?;
+            description_from_labels(l, name, seq.num_frames())
+        } else {
+            let model = load_model(&a.model)?
+                .ok_or_else(|| anyhow!("no description model (models/default or --model DIR); use --use-labels for labelled input"))?;
+            a.describe.describer(&model).describe(seq).with_context(|| name.clone())?
+        })
+    })?;
     match (&a.program, &a.ops) {
         (Some(p), _) => {
             let new = read_program(p, &names)?;
-            tl.apply_program(&new, &names)?;
+            ed.apply_program(&new, &names)?;
         }
         (None, Some(o)) => {
-            for op in parse_ops(o, &names)? {
-                tl.apply(&op, &names)?;
-            }
+            ed.apply_ops(o, &names)?;
         }
         (None, None) => return Err(anyhow!("give --program NEW or --ops \"...\"")),
     }
-    let fps = seq.fps.unwrap_or(lib.fps);
-    a.limit.check("the edited program makes", estimated_frames(&tl, &lib, fps)?, true)?;
-    let opts = SynthOptions { cov_f: a.cov_f, seed: a.seed, fps, start: a.start, ..SynthOptions::default() };
-    // The library faces right (left-facing training sequences were mirrored); new repetitions
-    // take the input's facing.
-    let lib = if faces_left(&prep) { lib.mirrored() } else { lib };
-    let out = tl.render(&lib, &opts)?;
-    a.limit.check("the edited program makes", out.program.num_frames as f64, false)?;
-    let mut after = out.sequence()?;
-    after.source.name = format!("{name} (edited)");
+    let fps = ed.fps(&lib);
+    a.limit.check("the edited program makes", estimated_frames(ed.timeline(), &lib, fps)?, true)?;
+    let opts = SynthOptions { cov_f: a.cov_f, seed: a.seed, start: a.start, ..ed.options(&lib) };
+    // New repetitions take the input's facing (the editor mirrors the library where it faces left).
+    let out = ed.render(&lib, &opts)?;
+    a.limit.check("the edited program makes", out.num_frames() as f64, false)?;
+    let after = out.sequence()?;
     let kind = pmc_io::OutputKind::of(&a.output)?;
     pmc_io::write_output_as(&after, kind, outputs.temp(&a.output)).map_err(|e| named(&e))?;
-    let kept = out.repetitions.iter().filter(|r| r.real).count();
-    println!("old program: {old}");
-    println!("new program: {}", tl.program());
+    println!("old program: {}", ed.old_program());
+    println!("new program: {}", ed.program());
     println!(
         "{} repetitions kept from the input, {} synthesised; {} frames (input {}); largest joint step {:.1}; wrote {}",
-        kept,
-        out.repetitions.len() - kept,
+        out.kept(),
+        out.synthesised(),
         after.num_frames(),
         seq.num_frames(),
         max_frame_step(&after),
@@ -163,14 +149,14 @@ pub fn run(a: Args) -> Result<()> {
     );
     if let Some(g) = &a.gif {
         // Both drawn with each frame's aspect ratio re-estimated (per-frame normalised space).
-        let before = pmc_concepts::display::restore_aspect(&cp.execute()?);
+        let before = pmc_concepts::display::restore_aspect(&ed.before()?);
         let after = pmc_concepts::display::restore_aspect(&after);
         let t = before.num_frames().max(after.num_frames());
         // No layout holds two people, so the edited one (shifted right) is drawn as the overlay.
         let both = (pad(&before, t, 0.0)?, pad(&after, t, 560.0)?);
-        let spans: Vec<(usize, usize)> = out.repetitions.iter().map(|r| (r.start_frame, r.end_frame)).collect();
+        let spans: Vec<(usize, usize)> = out.synthesis.repetitions.iter().map(|r| (r.start_frame, r.end_frame)).collect();
         let labels: Vec<String> =
-            out.repetitions.iter().map(|r| if r.real { format!("{} (real)", r.concept) } else { format!("{} (new)", r.concept) }).collect();
+            out.synthesis.repetitions.iter().map(|r| if r.real { format!("{} (real)", r.concept) } else { format!("{} (new)", r.concept) }).collect();
         let scene = pmc_render::Scene::new(&both.0)
             .with_overlay(&both.1)
             .with_segments(pmc_render::segments_by_label(&spans, &labels));
