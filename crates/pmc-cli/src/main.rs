@@ -54,6 +54,8 @@ enum Command {
     Eval(commands::eval::Args),
     /// Single-threaded benchmarks: `pmc bench primitives`, `pmc bench describe`.
     Bench(commands::bench::Args),
+    /// A local web app: open a video or keypoints, see its program, edit, synthesise, count live.
+    Serve(commands::serve::Args),
 }
 
 /// Restores the default action of SIGPIPE (Rust ignores it, so a print to a closed pipe, as in
@@ -87,6 +89,7 @@ fn main() -> ExitCode {
         Command::Concepts(a) => commands::concepts::run(a),
         Command::Synthesize(a) => commands::synthesize::run(a),
         Command::Edit(a) => commands::edit::run(a),
+        Command::Serve(a) => commands::serve::run(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -204,6 +204,12 @@ pub struct RunStats {
 
 /// Runs the tracker over a video; returns the keypoints (full-frame pixels) and statistics.
 pub fn track_video(path: &Path, opts: &PoseOptions, progress: Progress<'_>) -> Result<(Sequence, RunStats)> {
+    track_video_cancellable(path, opts, progress, &std::sync::atomic::AtomicBool::new(false))
+}
+
+/// [`track_video`] that stops with an error ("cancelled") at the next frame once `cancel` is set
+/// (from another thread: a web app's cancel button).
+pub fn track_video_cancellable(path: &Path, opts: &PoseOptions, progress: Progress<'_>, cancel: &std::sync::atomic::AtomicBool) -> Result<(Sequence, RunStats)> {
     let start = std::time::Instant::now();
     let info = video::probe(path)?;
     let fps = info.fps.unwrap_or(30.0);
@@ -226,6 +232,9 @@ pub fn track_video(path: &Path, opts: &PoseOptions, progress: Progress<'_>) -> R
         }
         if i > last {
             break;
+        }
+        if cancel.load(std::sync::atomic::Ordering::Relaxed) {
+            return Err(Error::new(path, "cancelled"));
         }
         let r = tracker.process(i, &img)?;
         stats.frames += 1;

@@ -14,7 +14,9 @@ pub struct Args {
     /// memory, each in its own process).
     /// `live`: the live describer over a one-hour stream, speed and peak memory at 10 and 60
     /// minutes.
-    #[arg(value_parser = ["primitives", "describe", "long", "live"])]
+    /// `serve`: through a local `pmc serve`, opening the sample video to its program, and an
+    /// edit to the edited motion.
+    #[arg(value_parser = ["primitives", "describe", "long", "live", "serve"])]
     pub what: String,
     /// A RepCount-layout dataset (default ../shared/data/repcount_dev).
     pub dataset: Option<PathBuf>,
@@ -38,6 +40,9 @@ use super::bench_long::peak_rss_kib;
 pub fn run(a: Args) -> Result<()> {
     if a.what == "describe" {
         return super::describe::bench(a.dataset, a.model, a.repeat);
+    }
+    if a.what == "serve" {
+        return super::serve::bench(a.repeat);
     }
     if a.what == "live" {
         return super::bench_live::run(&a.dataset, &a.model);

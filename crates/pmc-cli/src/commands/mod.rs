@@ -20,3 +20,4 @@ pub mod concepts;
 pub mod synthesize;
 pub mod edit;
 pub mod roundtrip;
+pub mod serve;
