@@ -630,6 +630,7 @@ async function startLive() {
   for (const id of ['live-program', 'live-frames']) $(id).textContent = '';
   $('live-count').textContent = '—';
   $('live-stop').disabled = false;
+  live.t0 = performance.now();
   live.timer = setInterval(sendLiveFrame, 1000 / LIVE_FPS);
 }
 
@@ -654,9 +655,12 @@ async function sendLiveFrame() {
   const image = grabFrame();
   if (!image) return;
   const session = live.session;
+  // The capture time: the server places the frame on the stream's clock by it, so frames skipped
+  // while the previous one was on its way count as missing frames, not as lost time.
+  const t = ((performance.now() - live.t0) / 1000).toFixed(3);
   live.inFlight = true;
   try {
-    const r = await api(`/api/live/${encodeURIComponent(session)}/frame?w=${image.width}&h=${image.height}`, {
+    const r = await api(`/api/live/${encodeURIComponent(session)}/frame?w=${image.width}&h=${image.height}&t=${t}`, {
       method: 'POST', headers: { 'Content-Type': 'application/octet-stream' }, body: new Blob([image.data]),
     });
     if (live.session !== session) return;
@@ -712,6 +716,11 @@ async function stopLive() {
     const r = await api(`/api/live/${encodeURIComponent(session)}`, { method: 'DELETE' });
     addLiveEvents(r.events);
     $('live-program').textContent = r.program_text ?? '';
+    // The count on screen is the final program's last block now (a revision may have changed it).
+    const blocks = (r.description && r.description.program) || [];
+    const last = blocks[blocks.length - 1];
+    $('live-count').textContent = last ? `${last.concept} ${last.count}` : '—';
+    $('live-count').style.color = last ? conceptColor(last.concept) : '';
   } catch (e) {
     showError(`live: ${e.message}`);
   }

@@ -64,11 +64,13 @@ pub struct LiveSession {
     current: Option<(String, usize)>,
 }
 
+/// A motion as written (JSON, NPY) and as drawn (GIF, MP4, the page).
+type Stored = (Sequence, Sequence);
+
 /// Motions (for download) and live sessions.
 #[derive(Default)]
 pub struct Store {
-    /// Each motion as written (JSON, NPY) and as drawn (GIF, MP4, the page).
-    motions: Mutex<(HashMap<String, Arc<(Sequence, Sequence)>>, VecDeque<String>)>,
+    motions: Mutex<(HashMap<String, Arc<Stored>>, VecDeque<String>)>,
     live: Mutex<HashMap<String, Arc<Mutex<Option<LiveSession>>>>>,
     next: AtomicU64,
 }
@@ -95,7 +97,7 @@ impl Store {
         id
     }
 
-    fn motion(&self, id: &str) -> Option<Arc<(Sequence, Sequence)>> {
+    fn motion(&self, id: &str) -> Option<Arc<Stored>> {
         lock(&self.motions).0.get(id).cloned()
     }
 
@@ -290,6 +292,9 @@ pub async fn live_start(State(app): State<Arc<App>>, Query(q): Query<LiveQuery>)
 pub struct FrameQuery {
     w: usize,
     h: usize,
+    /// Capture time in seconds since the session started: the frame goes to slot
+    /// `round(t * fps)` of the stream, the slots skipped before it count as missing frames.
+    t: Option<f64>,
 }
 
 fn session(app: &App, id: &str) -> Result<Arc<Mutex<Option<LiveSession>>>, ApiError> {
@@ -305,11 +310,25 @@ pub async fn live_frame(State(app): State<Arc<App>>, Path(id): Path<String>, Que
     blocking(move || {
         let mut g = lock(&s);
         let sess = g.as_mut().ok_or_else(|| ApiError::new(StatusCode::GONE, "the session has ended"))?;
+        let slot = match q.t.filter(|t| t.is_finite() && *t >= 0.0) {
+            // At most a minute of missing frames at once.
+            Some(t) => ((t * sess.fps).round() as usize).min(sess.frames + 60 * sess.fps as usize),
+            None => sess.frames,
+        };
+        if slot < sess.frames {
+            // A frame from before the last one: nothing to add.
+            return Ok(Json(json!({ "events": [], "concept": sess.current.as_ref().map(|c| c.0.clone()), "count": sess.current.as_ref().map_or(0, |c| c.1), "frames": sess.frames })));
+        }
+        let mut ev = Vec::new();
+        while sess.frames < slot {
+            ev.extend(sess.live.push_missing().map_err(|e| ApiError::bad(e.to_string()))?);
+            sess.frames += 1;
+        }
         let data: Vec<u8> = body.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
         let img = pmc_pose::Image { width: q.w, height: q.h, data };
-        let pose = sess.tracker.process(sess.frames, &img).map_err(|e| ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?;
+        let pose = sess.tracker.process(slot, &img).map_err(|e| ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?;
         sess.frames += 1;
-        let ev = match pose.landmarks {
+        let now = match pose.landmarks {
             Some(lm) => {
                 let xy: Vec<[f64; 2]> = lm.iter().map(|p| [p[0], p[1]]).collect();
                 let conf: Vec<f32> = lm.iter().map(|p| p[2] as f32).collect();
@@ -318,6 +337,7 @@ pub async fn live_frame(State(app): State<Arc<App>>, Path(id): Path<String>, Que
             None => sess.live.push_missing(),
         }
         .map_err(|e| ApiError::bad(e.to_string()))?;
+        ev.extend(now);
         for e in &ev {
             if let LiveEvent::Repetition { concept, count, .. } = e {
                 sess.current = Some((concept.clone(), *count));

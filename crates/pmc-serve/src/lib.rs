@@ -120,7 +120,7 @@ pub fn router(app: Arc<App>) -> Router {
 async fn check_host(State(app): State<Arc<App>>, req: Request, next: Next) -> Response {
     let host = req.headers().get(header::HOST).and_then(|h| h.to_str().ok()).map(|h| h.to_ascii_lowercase());
     match host {
-        Some(h) if app.allowed_hosts.iter().any(|a| *a == h) => next.run(req).await,
+        Some(h) if app.allowed_hosts.contains(&h) => next.run(req).await,
         Some(h) => api::error(StatusCode::FORBIDDEN, &format!("Host '{h}' is not this server ({})", app.allowed_hosts[0])).into_response(),
         None => api::error(StatusCode::BAD_REQUEST, "no Host header").into_response(),
     }
