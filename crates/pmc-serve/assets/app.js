@@ -97,6 +97,9 @@ async function busy(button, label, what, action) {
 }
 
 // ---------------------------------------------------------------------------
+/** Milliseconds the page measured itself (read by the browser test): `program_ms`, `edit_ms`. */
+const timings = (window.pmcTimings = {});
+
 // Skeletons: one player per canvas, all drawn by one requestAnimationFrame loop.
 // ---------------------------------------------------------------------------
 
@@ -418,6 +421,8 @@ function showResult(id, result) {
   $('see-body').hidden = false;
   $('job-name').textContent = `${result.name || id} · ${result.kind} · ${frames} frames at ${+fps.toFixed(2)} fps`;
   $('program').textContent = result.program_text ?? '';
+  // Timing for tests and benchmarks: from the navigation's start to the program on screen.
+  timings.program_ms = performance.now();
   const reason = result.description && result.description.reason;
   $('program-reason').hidden = !reason;
   $('program-reason').textContent = reason ? `Empty program: ${reason}` : '';
@@ -557,9 +562,14 @@ async function applyEdit(e) {
   if (!view.jobId) return;
   if (!ops) return showError('edit: type some operations, e.g. count 1 4');
   const jobId = view.jobId;
+  const t0 = performance.now();
   await busy($('edit-apply'), 'Applying…', 'edit', async () => {
     const m = await postJson('/api/edit', { job: jobId, ops });
-    if (view.jobId === jobId) showEdit(m);
+    if (view.jobId === jobId) {
+      showEdit(m);
+      // Timing for tests and benchmarks: the click to the edited skeleton's first drawn frame.
+      requestAnimationFrame(() => requestAnimationFrame(() => { timings.edit_ms = performance.now() - t0; }));
+    }
   });
   setEditEnabled(!!view.jobId);
 }

@@ -236,7 +236,8 @@ fn page_end_to_end_in_headless_chromium() -> R<()> {
     )?;
     let t_program = t_nav.elapsed();
     let program = eval_str(&tab, "document.getElementById('program').textContent")?;
-    eprintln!("browser: (a) navigation to the program on screen: {:.2} s ({program:?})", t_program.as_secs_f64());
+    let page_ms = eval_str(&tab, "String(window.pmcTimings.program_ms)")?;
+    eprintln!("browser: (a) navigation to the program on screen: {:.2} s as the driver polls, {page_ms} ms as the page measures ({program:?})", t_program.as_secs_f64());
     let viewport = eval_str(&tab, "`${window.innerWidth}x${window.innerHeight}`")?;
     eprintln!("browser: viewport {viewport}");
     // The video has a picture to show under the skeleton before the screenshot.
@@ -267,6 +268,8 @@ fn page_end_to_end_in_headless_chromium() -> R<()> {
     wait_for(&tab, &canvas_drawn("edited-canvas"), Duration::from_secs(10), "the edited motion drawn")?;
     let t_edit_drawn = t_edit.elapsed();
     let edited = eval_str(&tab, "document.getElementById('edited-program').textContent")?;
+    wait_for(&tab, "window.pmcTimings.edit_ms !== undefined", Duration::from_secs(5), "the page's edit timing")?;
+    eprintln!("browser: (b) edit-apply to the edited skeleton drawn, as the page measures: {} ms", eval_str(&tab, "String(Math.round(window.pmcTimings.edit_ms))")?);
     eprintln!(
         "browser: (b) edit-apply to the edited program shown: {:.2} s; to its canvas drawn: {:.2} s ({edited:?})",
         t_edit_text.as_secs_f64(),
@@ -312,10 +315,15 @@ fn page_end_to_end_in_headless_chromium() -> R<()> {
     // been answered: the rate the server kept up with, for comparison with the times above.
     let sent: f64 = frames.split_whitespace().next().and_then(|n| n.parse().ok()).unwrap_or(f64::NAN);
     eprintln!("browser: live: {sent} frames in {:.1} s from Start to Stop ({:.1} frames/s of real time; the session assumes 15)", t_stop.as_secs_f64(), sent / t_stop.as_secs_f64());
+    // The fake camera loops the 4-s clip from wherever it is when the page starts reading it,
+    // and the server tracks 12-14 of its frames a second: the count varies from run to run
+    // (jump_jack x1 to x4 seen), so only the concept is asserted (the note says so).
     assert!(live_program.starts_with("jump_jack x"), "live program: {live_program:?}");
-    if !live_program.starts_with("jump_jack x2") {
-        eprintln!("browser: note: the live program is not jump_jack x2 (the fake camera loops the clip): {live_program:?}");
+    if !live_program.starts_with("jump_jack x2 ") {
+        eprintln!("browser: note: the live program is not jump_jack x2: {live_program:?}");
     }
+    let shown = eval_str(&tab, "document.getElementById('live-count').textContent")?;
+    assert!(shown.trim().starts_with("jump_jack "), "the count on screen after Stop: {shown:?}");
     screenshot(&tab, &["live-panel"], "serve_live.png")?;
 
     let errors = eval_str(&tab, "document.getElementById('error').hidden ? '' : document.getElementById('error').textContent")?;
