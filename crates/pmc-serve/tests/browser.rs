@@ -133,7 +133,13 @@ fn screenshot(tab: &Tab, ids: &[&str], name: &str) -> R<PathBuf> {
         .data;
     let png = base64_decode(&data)?;
     assert!(png.starts_with(b"\x89PNG\r\n\x1a\n"), "{name}: the screenshot is not a PNG");
-    let dir = repo().join("docs/figures");
+    // The README's figures are rewritten only on request (PMC_UPDATE_SCREENSHOTS=1), so that a
+    // test run leaves the working tree as it was; otherwise they go to the temporary directory.
+    let dir = if std::env::var_os("PMC_UPDATE_SCREENSHOTS").is_some() {
+        repo().join("docs/figures")
+    } else {
+        std::env::temp_dir().join(format!("pmc-serve-screenshots-{}", std::process::id()))
+    };
     std::fs::create_dir_all(&dir)?;
     let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
     std::fs::write(&tmp, &png)?;
