@@ -7,9 +7,10 @@
 //! by the box's larger side, so aspect ratio is kept) or `per-frame` (x and y each min-max mapped
 //! to [0, 1] in every frame independently, as RepCount's upstream pipeline did). The 32 x 13 x 2
 //! values are standardised per dimension with the training fold's mean and std.
-//! Classifier: softmax regression, mean cross-entropy + (lambda/2)|W|^2 (bias not penalised),
-//! lambda = 1e-3, fitted by L-BFGS (memory 10) for at most 500 iterations (it stops earlier once
-//! the loss changes by under 1e-12 relatively; the table's `iters` is the most any fold used).
+//! Classifier: `pmc_describe::classify::SpanClassifier`, the describer's own softmax regression
+//! (mean cross-entropy + (lambda/2)|W|^2, bias not penalised, on features standardised with the
+//! training fold's mean and std), lambda = 1e-3, fitted by its L-BFGS (memory 10) for at most 500
+//! iterations (the table's `iters` is the most any fold used).
 //! Nothing is tuned on the test folds.
 //! Protocol: 5-fold cross-validation over clips, stratified by action (each class's clips, classes
 //! in name order, shuffled with ChaCha8 seeded by `--seed` and dealt to the folds in turn, the
@@ -20,6 +21,7 @@
 //! Run (from the workspace root):
 //! `cargo run --release -p pmc-eval --example penn_baseline -- ../shared/data/penn_action [--seed 0] [--json FILE]`
 
+use pmc_describe::classify::{argmax, SpanClassifier};
 use pmc_io::pennaction::{concept_name, SHARED_WITH_REPCOUNT};
 use pmc_motion::Sequence;
 use rand::seq::SliceRandom;
@@ -29,12 +31,9 @@ use std::path::PathBuf;
 
 const FRAMES: usize = 32;
 const JOINTS: usize = 13;
-const DIM: usize = FRAMES * JOINTS * 2;
 const FOLDS: usize = 5;
 const LAMBDA: f64 = 1e-3;
 const MAX_ITER: usize = 500;
-const MEMORY: usize = 10;
-const GRAD_TOL: f64 = 1e-6;
 const VARIANTS: [&str; 2] = ["bbox", "per-frame"];
 
 /// Per-class (name, correct, clips).
@@ -129,119 +128,23 @@ fn assign_folds(labels: &[usize], n_classes: usize, seed: u64) -> Vec<usize> {
     fold
 }
 
-/// Loss and gradient of the L2-regularised softmax regression; `w` is K rows of (DIM weights, bias).
-fn loss_grad(w: &[f64], x: &[Vec<f64>], y: &[usize], k: usize) -> (f64, Vec<f64>) {
-    let (n, row) = (x.len() as f64, DIM + 1);
-    let mut grad = vec![0.0; w.len()];
-    let mut loss = 0.0;
-    let mut p = vec![0.0; k];
-    for (xi, &yi) in x.iter().zip(y) {
-        for c in 0..k {
-            let wc = &w[c * row..c * row + DIM];
-            p[c] = w[c * row + DIM] + wc.iter().zip(xi).map(|(a, b)| a * b).sum::<f64>();
-        }
-        let m = p.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        let z: f64 = p.iter().map(|v| (v - m).exp()).sum();
-        loss += m + z.ln() - p[yi];
-        for c in 0..k {
-            let d = ((p[c] - m).exp() / z - if c == yi { 1.0 } else { 0.0 }) / n;
-            let gc = &mut grad[c * row..(c + 1) * row];
-            gc[..DIM].iter_mut().zip(xi).for_each(|(g, v)| *g += d * v);
-            gc[DIM] += d;
-        }
-    }
-    loss /= n;
-    for c in 0..k {
-        for d in 0..DIM {
-            let v = w[c * row + d];
-            loss += 0.5 * LAMBDA * v * v;
-            grad[c * row + d] += LAMBDA * v;
-        }
-    }
-    (loss, grad)
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(u, v)| u * v).sum()
-}
-
-/// Fits by L-BFGS with a backtracking (Armijo) line search from zero weights; returns the weights
-/// and the iterations used.
-fn fit(x: &[Vec<f64>], y: &[usize], k: usize) -> (Vec<f64>, usize) {
-    let mut w = vec![0.0; k * (DIM + 1)];
-    let (mut f, mut g) = loss_grad(&w, x, y, k);
-    let mut hist: Vec<(Vec<f64>, Vec<f64>, f64)> = Vec::new();
-    for iter in 0..MAX_ITER {
-        if g.iter().fold(0.0f64, |m, v| m.max(v.abs())) < GRAD_TOL {
-            return (w, iter);
-        }
-        // Two-loop recursion for the direction -H g.
-        let mut q = g.clone();
-        let mut alphas = Vec::with_capacity(hist.len());
-        for (s, yv, rho) in hist.iter().rev() {
-            let a = rho * dot(s, &q);
-            q.iter_mut().zip(yv).for_each(|(qi, yi)| *qi -= a * yi);
-            alphas.push(a);
-        }
-        let gamma = hist.last().map_or(1.0 / dot(&g, &g).sqrt().max(1e-12), |(s, yv, _)| dot(s, yv) / dot(yv, yv));
-        q.iter_mut().for_each(|v| *v *= gamma);
-        for ((s, yv, rho), a) in hist.iter().zip(alphas.iter().rev()) {
-            let b = rho * dot(yv, &q);
-            q.iter_mut().zip(s).for_each(|(qi, si)| *qi += (a - b) * si);
-        }
-        let dir: Vec<f64> = q.iter().map(|v| -v).collect();
-        let slope = dot(&g, &dir);
-        let mut step = 1.0;
-        let (w_new, f_new, g_new) = loop {
-            let cand: Vec<f64> = w.iter().zip(&dir).map(|(a, d)| a + step * d).collect();
-            let (fc, gc) = loss_grad(&cand, x, y, k);
-            if fc <= f + 1e-4 * step * slope || step < 1e-10 {
-                break (cand, fc, gc);
-            }
-            step *= 0.5;
-        };
-        let s: Vec<f64> = w_new.iter().zip(&w).map(|(a, b)| a - b).collect();
-        let yv: Vec<f64> = g_new.iter().zip(&g).map(|(a, b)| a - b).collect();
-        let sy = dot(&s, &yv);
-        if sy > 1e-12 {
-            hist.push((s, yv, 1.0 / sy));
-            if hist.len() > MEMORY {
-                hist.remove(0);
-            }
-        }
-        let done = (f - f_new).abs() < 1e-12 * f.abs().max(1.0);
-        (w, f, g) = (w_new, f_new, g_new);
-        if done {
-            return (w, iter + 1);
-        }
-    }
-    (w, MAX_ITER)
-}
-
 /// Cross-validated predictions of every clip, and the most L-BFGS iterations any fold used.
-fn cross_validate(feats: &[Vec<f64>], labels: &[usize], k: usize, seed: u64) -> (Vec<usize>, usize) {
+fn cross_validate(feats: &[Vec<f64>], labels: &[usize], k: usize, seed: u64) -> Result<(Vec<usize>, usize), Box<dyn std::error::Error>> {
     let fold = assign_folds(labels, k, seed);
     let (mut pred, mut iters) = (vec![0; labels.len()], 0);
+    // The describer's span classifier is this softmax regression (it standardises with the
+    // training fold's mean and std); the classes are only indices here.
+    let classes: Vec<String> = (0..k).map(|c| c.to_string()).collect();
+    let as_f32 = |i: usize| -> Vec<f32> { feats[i].iter().map(|&v| v as f32).collect() };
     for f in 0..FOLDS {
-        let train: Vec<usize> = (0..labels.len()).filter(|&i| fold[i] != f).collect();
-        let nt = train.len() as f64;
-        let mean: Vec<f64> = (0..DIM).map(|d| train.iter().map(|&i| feats[i][d]).sum::<f64>() / nt).collect();
-        let std: Vec<f64> = (0..DIM)
-            .map(|d| (train.iter().map(|&i| (feats[i][d] - mean[d]).powi(2)).sum::<f64>() / nt).sqrt())
-            .map(|s| if s > 1e-9 { s } else { 1.0 })
-            .collect();
-        let z = |i: usize| -> Vec<f64> { (0..DIM).map(|d| (feats[i][d] - mean[d]) / std[d]).collect() };
-        let x: Vec<Vec<f64>> = train.iter().map(|&i| z(i)).collect();
-        let y: Vec<usize> = train.iter().map(|&i| labels[i]).collect();
-        let (w, it) = fit(&x, &y, k);
-        iters = iters.max(it);
+        let train: Vec<(Vec<f32>, usize)> = (0..labels.len()).filter(|&i| fold[i] != f).map(|i| (as_f32(i), labels[i])).collect();
+        let (cls, report) = SpanClassifier::fit_with(&train, classes.clone(), LAMBDA, MAX_ITER)?;
+        iters = iters.max(report.iterations);
         for i in (0..labels.len()).filter(|&i| fold[i] == f) {
-            let xi = z(i);
-            let score = |c: usize| w[c * (DIM + 1) + DIM] + dot(&w[c * (DIM + 1)..c * (DIM + 1) + DIM], &xi);
-            pred[i] = (0..k).max_by(|&a, &b| score(a).total_cmp(&score(b))).unwrap();
+            pred[i] = argmax(&cls.probs(&as_f32(i))?);
         }
     }
-    (pred, iters)
+    Ok((pred, iters))
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -279,7 +182,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             idx.iter().map(|&i| classes.iter().position(|c| *c == actions[i]).unwrap()).collect();
         for (v, variant) in VARIANTS.iter().enumerate() {
             let f: Vec<Vec<f64>> = idx.iter().map(|&i| feats[v][i].clone()).collect();
-            let (pred, iters) = cross_validate(&f, &labels, classes.len(), seed);
+            let (pred, iters) = cross_validate(&f, &labels, classes.len(), seed)?;
             let correct = pred.iter().zip(&labels).filter(|(p, l)| p == l).count();
             let acc = correct as f64 / labels.len() as f64;
             let per_class: PerClass = (0..classes.len())
