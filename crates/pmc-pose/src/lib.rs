@@ -286,18 +286,19 @@ pub enum LiveFrame {
 /// always for a capture device) frames arrive at the source's own rate; a frame that a newer one
 /// replaces while the tracker (or `on_frame`) is busy is given as [`LiveFrame::Dropped`] and
 /// counted, so a slow machine falls behind by dropping frames, never by delay that grows.
-/// Returns the statistics and the source's frame rate.
+/// `info` is the source's [`video::probe`] (the caller needs its frame rate first). Returns the
+/// statistics.
 pub fn track_live(
     path: &Path,
+    info: &VideoInfo,
     opts: &PoseOptions,
     realtime: bool,
     on_frame: &mut dyn FnMut(usize, LiveFrame) -> Result<()>,
-) -> Result<(RunStats, Option<f64>)> {
+) -> Result<RunStats> {
     let start = std::time::Instant::now();
-    let info = video::probe(path)?;
     let fps = info.fps.unwrap_or(30.0);
     let mut tracker = PoseTracker::new(opts, fps)?;
-    let mut reader = FrameReader::open_live(path, &info, opts.roi, realtime)?;
+    let mut reader = FrameReader::open_live(path, info, opts.roi, realtime)?;
     let (ox, oy) = opts.roi.map(|r| (r.x as f64, r.y as f64)).unwrap_or((0.0, 0.0));
     let mut stats = RunStats { frames: 0, detected: 0, detector_runs: 0, dropped: 0, seconds: 0.0 };
     let mut track = |i: usize, img: &Image, stats: &mut RunStats| -> Result<LiveFrame> {
@@ -371,7 +372,7 @@ pub fn track_live(
         return Err(Error::new(path, "no frames"));
     }
     stats.seconds = start.elapsed().as_secs_f64();
-    Ok((stats, info.fps))
+    Ok(stats)
 }
 
 /// Reads a video as BlazePose-33 keypoints in full-frame pixels.

@@ -315,29 +315,28 @@ pub async fn live_frame(State(app): State<Arc<App>>, Path(id): Path<String>, Que
             Some(t) => ((t * sess.fps).round() as usize).min(sess.frames + 60 * sess.fps as usize),
             None => sess.frames,
         };
-        if slot < sess.frames {
-            // A frame from before the last one: nothing to add.
-            return Ok(Json(json!({ "events": [], "concept": sess.current.as_ref().map(|c| c.0.clone()), "count": sess.current.as_ref().map_or(0, |c| c.1), "frames": sess.frames })));
-        }
         let mut ev = Vec::new();
-        while sess.frames < slot {
-            ev.extend(sess.live.push_missing().map_err(|e| ApiError::bad(e.to_string()))?);
-            sess.frames += 1;
-        }
-        let data: Vec<u8> = body.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
-        let img = pmc_pose::Image { width: q.w, height: q.h, data };
-        let pose = sess.tracker.process(slot, &img).map_err(|e| ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?;
-        sess.frames += 1;
-        let now = match pose.landmarks {
-            Some(lm) => {
-                let xy: Vec<[f64; 2]> = lm.iter().map(|p| [p[0], p[1]]).collect();
-                let conf: Vec<f32> = lm.iter().map(|p| p[2] as f32).collect();
-                sess.live.push(&xy, &conf)
+        // A frame from before the last one adds nothing.
+        if slot >= sess.frames {
+            while sess.frames < slot {
+                ev.extend(sess.live.push_missing().map_err(|e| ApiError::bad(e.to_string()))?);
+                sess.frames += 1;
             }
-            None => sess.live.push_missing(),
+            let data: Vec<u8> = body.chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect();
+            let img = pmc_pose::Image { width: q.w, height: q.h, data };
+            let pose = sess.tracker.process(slot, &img).map_err(|e| ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?;
+            sess.frames += 1;
+            let now = match pose.landmarks {
+                Some(lm) => {
+                    let xy: Vec<[f64; 2]> = lm.iter().map(|p| [p[0], p[1]]).collect();
+                    let conf: Vec<f32> = lm.iter().map(|p| p[2] as f32).collect();
+                    sess.live.push(&xy, &conf)
+                }
+                None => sess.live.push_missing(),
+            }
+            .map_err(|e| ApiError::bad(e.to_string()))?;
+            ev.extend(now);
         }
-        .map_err(|e| ApiError::bad(e.to_string()))?;
-        ev.extend(now);
         for e in &ev {
             if let LiveEvent::Repetition { concept, count, .. } = e {
                 sess.current = Some((concept.clone(), *count));

@@ -42,11 +42,14 @@ impl JobView {
     }
 }
 
-/// What a job describes.
+/// What a job describes: a file, an upload (removed with the job) or a sample's.
 #[derive(Clone, Debug)]
-pub enum Input {
-    /// A file: an upload (removed with the job) or a sample's.
-    File { path: PathBuf, kind: Kind, name: String, upload: bool },
+pub struct Input {
+    pub path: PathBuf,
+    pub kind: Kind,
+    /// The name the user knows it by (an upload's is only shown, never trusted).
+    pub name: String,
+    pub upload: bool,
 }
 
 /// A described input: its sequence, description and the JSON result the page gets.
@@ -70,17 +73,13 @@ impl Job {
     }
 
     pub fn video(&self) -> Option<(&PathBuf, Kind)> {
-        match &self.input {
-            Input::File { path, kind, .. } if kind.is_video() => Some((path, *kind)),
-            _ => None,
-        }
+        self.input.kind.is_video().then_some((&self.input.path, self.input.kind))
     }
 
     /// Removes the job's upload (a sample's file stays).
     fn remove_upload(&self) {
-        let Input::File { path, upload, .. } = &self.input;
-        if *upload {
-            let _ = std::fs::remove_file(path);
+        if self.input.upload {
+            let _ = std::fs::remove_file(&self.input.path);
         }
     }
 }
@@ -168,8 +167,8 @@ pub async fn create(State(app): State<Arc<App>>, Query(q): Query<CreateQuery>, b
             // The video where ffmpeg can decode it, else the keypoints.
             let video = sample.video.clone().filter(|_| api::ffmpeg_available());
             match (video, &sample.keypoints) {
-                (Some(v), _) => Input::File { kind: sniff_file(&v)?, path: v, name: sample.id.clone(), upload: false },
-                (None, Some(k)) => Input::File { kind: sniff_file(k)?, path: k.clone(), name: sample.id.clone(), upload: false },
+                (Some(v), _) => Input { kind: sniff_file(&v)?, path: v, name: sample.id.clone(), upload: false },
+                (None, Some(k)) => Input { kind: sniff_file(k)?, path: k.clone(), name: sample.id.clone(), upload: false },
                 (None, None) => return Err(ApiError::bad(format!("sample '{s}' has no file this server can read"))),
             }
         }
@@ -178,7 +177,7 @@ pub async fn create(State(app): State<Arc<App>>, Query(q): Query<CreateQuery>, b
             let kind = sniff(&body).map_err(|e| ApiError::new(StatusCode::UNSUPPORTED_MEDIA_TYPE, format!("{name}: {e}")))?;
             let path = app.tmp.path().join(format!("upload-{n}.{}", kind.extension()));
             tokio::fs::write(&path, &body).await.map_err(|e| ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, format!("storing the upload: {e}")))?;
-            Input::File { path, kind, name, upload: true }
+            Input { path, kind, name, upload: true }
         }
     };
     let (tx, _) = watch::channel(JobView { job: id.clone(), state: "queued", stage: "queued", ..JobView::default() });
@@ -233,10 +232,8 @@ fn finish(app: &App, job: &Job, res: Result<Done, String>) {
             });
         }
     }
-    if job.view.borrow().state != "done" {
-        job.remove_upload();
-    } else if job.video().is_none() {
-        // A keypoint upload is read; only a video is needed again (to play it).
+    // Only a described video is needed again (to play it); a keypoint upload is read.
+    if job.view.borrow().state != "done" || job.video().is_none() {
         job.remove_upload();
     }
     app.jobs.ended(&job.id);
@@ -244,7 +241,7 @@ fn finish(app: &App, job: &Job, res: Result<Done, String>) {
 
 /// The job's work: the sequence (tracked from a video, or read), then its description.
 fn describe(app: &App, job: &Job) -> Result<Done, String> {
-    let Input::File { path, kind, name, .. } = &job.input;
+    let Input { path, kind, name, .. } = &job.input;
     let seq = if kind.is_video() {
         job.update(|v| v.stage = "pose");
         let mut progress = |done: usize, total: Option<usize>| {

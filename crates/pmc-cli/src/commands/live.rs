@@ -105,7 +105,7 @@ pub fn run(source: Source, describer: &Describer, json: bool) -> Result<()> {
             let p = Printer { json, fps: Some(fps.unwrap_or(30.0)), prefix: String::new() };
             let mut live = LiveDescriber::new(describer.clone(), Layout::BlazePose33, CoordSpace::Pixels, fps, params)?.named(&name);
             let mut fail: Option<anyhow::Error> = None;
-            let res = pmc_pose::track_live(path, &opts, realtime, &mut |_, f| {
+            let res = pmc_pose::track_live(path, &info, &opts, realtime, &mut |_, f| {
                 let ev = match f {
                     pmc_pose::LiveFrame::Pose(Some(lm)) => {
                         let xy: Vec<[f64; 2]> = lm.iter().map(|p| [p[0], p[1]]).collect();
@@ -126,7 +126,7 @@ pub fn run(source: Source, describer: &Describer, json: bool) -> Result<()> {
             if let Some(e) = fail {
                 return Err(e);
             }
-            let (stats, _) = res?;
+            let stats = res?;
             let (events, d) = live.finish()?;
             p.events(&events)?;
             p.program(&d)?;
