@@ -101,6 +101,22 @@ pub struct FramePose {
     pub detector_ran: bool,
 }
 
+/// The models loaded so far in this process, by folder and landmark model: converting and
+/// optimising them takes about half a second, and a server tracks many videos.
+fn loaded_models(dir: &Path, kind: ModelKind) -> Result<(Detector, LandmarkModel)> {
+    type Cache = Vec<((PathBuf, ModelKind), (Detector, LandmarkModel))>;
+    static CACHE: std::sync::Mutex<Cache> = std::sync::Mutex::new(Vec::new());
+    let key = (dir.to_path_buf(), kind);
+    // Held while loading, so that trackers started together load the models once.
+    let mut cache = CACHE.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((_, m)) = cache.iter().find(|(k, _)| *k == key) {
+        return Ok(m.clone());
+    }
+    let m = (Detector::load(dir)?, LandmarkModel::load(dir, kind)?);
+    cache.push((key, m.clone()));
+    Ok(m)
+}
+
 /// MediaPipe's video-mode pose loop over successive frames of one video.
 pub struct PoseTracker {
     detector: Detector,
@@ -115,13 +131,15 @@ pub struct PoseTracker {
 }
 
 impl PoseTracker {
-    /// Loads the models named by `opts`; `fps` sets the smoothing's time step.
+    /// Loads the models named by `opts` (once per process: later trackers share them); `fps`
+    /// sets the smoothing's time step.
     pub fn new(opts: &PoseOptions, fps: f64) -> Result<PoseTracker> {
         let dir = opts.model_dir.clone().unwrap_or_else(model::default_model_dir);
+        let (detector, landmarks) = loaded_models(&dir, opts.model)?;
         let fps = if fps.is_finite() && fps > 0.0 { fps } else { 30.0 };
         Ok(PoseTracker {
-            detector: Detector::load(&dir)?,
-            landmarks: LandmarkModel::load(&dir, opts.model)?,
+            detector,
+            landmarks,
             opts: opts.clone(),
             fps,
             roi: None,
@@ -207,9 +225,36 @@ pub fn track_video(path: &Path, opts: &PoseOptions, progress: Progress<'_>) -> R
     track_video_cancellable(path, opts, progress, &std::sync::atomic::AtomicBool::new(false))
 }
 
+/// The shortest piece of a video [`track_video`] tracks on its own.
+pub const MIN_SEGMENT_FRAMES: usize = 60;
+/// Frames a piece of [`track_video`] after the first tracks before its start and discards, so
+/// that its tracked region and smoothing have settled where its own frames begin.
+pub const WARM_UP_FRAMES: usize = 15;
+/// The most pieces [`track_video`] cuts a video into.
+pub const MAX_SEGMENTS: usize = 4;
+
+/// How [`track_video`] cuts frames `first..end` (end estimated) into pieces tracked in
+/// parallel: as many as fit [`MIN_SEGMENT_FRAMES`], at most [`MAX_SEGMENTS`], with the same work
+/// each (every piece after the first also tracks its [`WARM_UP_FRAMES`]; the last one runs to
+/// the real end). Depends on the video only, never on the machine, so every machine gives the
+/// same keypoints.
+pub fn segment_starts(first: usize, end: usize) -> Vec<usize> {
+    let n = end.saturating_sub(first);
+    let k = (n / MIN_SEGMENT_FRAMES).clamp(1, MAX_SEGMENTS);
+    // Piece 0 has L frames, the others L - W frames of their own: k L - (k - 1) W = n.
+    let len = (n + (k - 1) * WARM_UP_FRAMES) / k;
+    (0..k).map(|i| if i == 0 { first } else { first + len + (i - 1) * (len - WARM_UP_FRAMES) }).collect()
+}
+
 /// [`track_video`] that stops with an error ("cancelled") at the next frame once `cancel` is set
 /// (from another thread: a web app's cancel button).
+///
+/// A video of known length is cut by [`segment_starts`] into up to [`MAX_SEGMENTS`] pieces,
+/// each tracked by its own tracker (starting from a detection) on its own thread and its own
+/// decoder; the pieces are joined in order. Where a piece starts the landmarks come from a fresh
+/// detection and unsmoothed, as on a video's first frame, instead of from the previous frame.
 pub fn track_video_cancellable(path: &Path, opts: &PoseOptions, progress: Progress<'_>, cancel: &std::sync::atomic::AtomicBool) -> Result<(Sequence, RunStats)> {
+    use std::sync::atomic::Ordering::Relaxed;
     let start = std::time::Instant::now();
     let info = video::probe(path)?;
     let fps = info.fps.unwrap_or(30.0);
@@ -219,24 +264,85 @@ pub fn track_video_cancellable(path: &Path, opts: &PoseOptions, progress: Progre
             return Err(Error::new(path, format!("frame range starts at {first} but the video has {n} frames")));
         }
     }
-    let mut tracker = PoseTracker::new(opts, fps)?;
-    let mut reader = FrameReader::open(path, &info, opts.roi)?;
-    let (ox, oy) = opts.roi.map(|r| (r.x as f64, r.y as f64)).unwrap_or((0.0, 0.0));
+    let estimated_end = info.estimated_frames().map(|n| n.min(last.saturating_add(1)));
     let total = info.num_frames.map(|n| n.min(last.saturating_add(1)).saturating_sub(first));
+    let starts = estimated_end.map(|e| segment_starts(first, e)).unwrap_or_else(|| vec![first]);
+    // A missing model is one error, not one per piece.
+    PoseTracker::new(opts, fps)?;
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    let warm_detections = std::sync::atomic::AtomicUsize::new(0);
+    // One piece: frames start..end through its own decoder and tracker, each sent as it is done.
+    type Msg = (usize, Result<Option<(usize, FramePose)>>);
+    let piece = |k: usize, from: usize, to: usize, tx: std::sync::mpsc::Sender<Msg>| {
+        let run = || -> Result<()> {
+            let mut tracker = PoseTracker::new(opts, fps)?;
+            let warm = if k == 0 { from } else { from.saturating_sub(WARM_UP_FRAMES) };
+            let mut reader = FrameReader::open_at(path, &info, opts.roi, warm)?;
+            while let Some((i, img)) = reader.next_frame()? {
+                if i >= to || stop.load(Relaxed) || cancel.load(Relaxed) {
+                    break;
+                }
+                let r = tracker.process(i, &img)?;
+                if i < from {
+                    warm_detections.fetch_add(r.detector_ran as usize, Relaxed);
+                    continue;
+                }
+                if tx.send((k, Ok(Some((i, r))))).is_err() {
+                    break;
+                }
+            }
+            Ok(())
+        };
+        let end = run().map(|_| None);
+        let _ = tx.send((k, end));
+    };
+    let mut pieces: Vec<Vec<(usize, FramePose)>> = vec![vec![]; starts.len()];
+    let mut failure: Option<(usize, Error)> = None;
+    std::thread::scope(|scope| {
+        let (tx, rx) = std::sync::mpsc::channel::<Msg>();
+        for (k, &from) in starts.iter().enumerate() {
+            let to = starts.get(k + 1).copied().unwrap_or(last.saturating_add(1));
+            let tx = tx.clone();
+            let piece = &piece;
+            scope.spawn(move || piece(k, from, to, tx));
+        }
+        drop(tx);
+        let mut done = 0;
+        for (k, msg) in rx {
+            match msg {
+                Ok(Some(f)) => {
+                    pieces[k].push(f);
+                    done += 1;
+                    progress(done, total);
+                }
+                Ok(None) => {}
+                Err(e) => {
+                    stop.store(true, Relaxed);
+                    if failure.as_ref().is_none_or(|(j, _)| k < *j) {
+                        failure = Some((k, e));
+                    }
+                }
+            }
+        }
+    });
+    if cancel.load(Relaxed) {
+        return Err(Error::new(path, "cancelled"));
+    }
+    if let Some((_, e)) = failure {
+        return Err(e);
+    }
+    let (ox, oy) = opts.roi.map(|r| (r.x as f64, r.y as f64)).unwrap_or((0.0, 0.0));
     let j = Layout::BlazePose33.num_joints();
     let (mut xy, mut conf) = (vec![], vec![]);
-    let mut stats = RunStats { frames: 0, detected: 0, detector_runs: 0, dropped: 0, seconds: 0.0 };
-    while let Some((i, img)) = reader.next_frame()? {
-        if i < first {
-            continue;
+    let mut stats = RunStats { frames: 0, detected: 0, detector_runs: warm_detections.into_inner(), dropped: 0, seconds: 0.0 };
+    // A piece can end early only where the video does (its length was over-estimated); then
+    // every later piece is empty.
+    let mut expected = first;
+    for (i, r) in pieces.into_iter().flatten() {
+        if i != expected {
+            return Err(Error::new(path, format!("the decoder skipped from frame {expected} to {i}")));
         }
-        if i > last {
-            break;
-        }
-        if cancel.load(std::sync::atomic::Ordering::Relaxed) {
-            return Err(Error::new(path, "cancelled"));
-        }
-        let r = tracker.process(i, &img)?;
+        expected += 1;
         stats.frames += 1;
         stats.detector_runs += r.detector_ran as usize;
         match r.landmarks {
@@ -252,7 +358,6 @@ pub fn track_video_cancellable(path: &Path, opts: &PoseOptions, progress: Progre
                 conf.extend(std::iter::repeat_n(0f32, j));
             }
         }
-        progress(stats.frames, total);
     }
     if stats.frames == 0 {
         return Err(Error::new(path, format!("no frames in the range {first}-{}", if last == usize::MAX { String::new() } else { last.to_string() })));
@@ -383,6 +488,23 @@ pub fn read_video_keypoints(path: &Path, opts: &PoseOptions) -> Result<Sequence>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn segments_share_the_work() {
+        assert_eq!(segment_starts(0, 119), vec![0]);
+        assert_eq!(segment_starts(0, 120), vec![0, 67]);
+        assert_eq!(segment_starts(10, 130), vec![10, 77]);
+        let s = segment_starts(0, 100_000);
+        assert_eq!(s.len(), MAX_SEGMENTS);
+        // Each piece's work (its own frames plus the warm-up of every piece but the first).
+        let mut work: Vec<usize> = s.windows(2).map(|w| w[1] - w[0]).collect();
+        work.push(100_000 - s[MAX_SEGMENTS - 1]);
+        for w in work.iter_mut().skip(1) {
+            *w += WARM_UP_FRAMES;
+        }
+        assert!(work.iter().max().unwrap() - work.iter().min().unwrap() <= MAX_SEGMENTS, "{work:?}");
+        assert_eq!(segment_starts(5, 3), vec![5]);
+    }
 
     #[test]
     fn frame_ranges() {

@@ -141,7 +141,8 @@ pub fn ssd_anchors() -> Vec<[f32; 2]> {
     out
 }
 
-/// BlazePose's person detector.
+/// BlazePose's person detector (cheap to clone: the plan is shared).
+#[derive(Clone)]
 pub struct Detector {
     plan: Plan,
     path: PathBuf,
@@ -261,6 +262,7 @@ pub struct Landmarks {
 }
 
 /// BlazePose's landmark network.
+#[derive(Clone)]
 pub struct LandmarkModel {
     plan: Plan,
     path: PathBuf,

@@ -14,6 +14,18 @@ pub struct VideoInfo {
     pub fps: Option<f64>,
     /// Frame count when the container records it.
     pub num_frames: Option<usize>,
+    /// The container's duration in seconds, when it records one.
+    pub duration: Option<f64>,
+}
+
+impl VideoInfo {
+    /// The frame count, else the duration times the frame rate (rounded), else `None`.
+    pub fn estimated_frames(&self) -> Option<usize> {
+        self.num_frames.or_else(|| match (self.duration, self.fps) {
+            (Some(d), Some(f)) if d.is_finite() && d > 0.0 && d * f < 1e9 => Some((d * f).round() as usize),
+            _ => None,
+        })
+    }
 }
 
 /// An RGB8 image, row-major, 3 bytes per pixel.
@@ -92,7 +104,7 @@ pub fn probe(path: &Path) -> Result<VideoInfo> {
         return Err(Error::new(path, "no such file"));
     }
     let out = Command::new("ffprobe")
-        .args(["-v", "error", "-select_streams", "v:0", "-show_entries", "stream=width,height,avg_frame_rate,r_frame_rate,nb_frames", "-of", "json"])
+        .args(["-v", "error", "-select_streams", "v:0", "-show_entries", "stream=width,height,avg_frame_rate,r_frame_rate,nb_frames:format=duration", "-of", "json"])
         .args(input_args(path, false))
         .arg(path)
         .stdin(Stdio::null())
@@ -113,7 +125,8 @@ pub fn probe(path: &Path) -> Result<VideoInfo> {
     let rate = |k: &str| s.get(k).and_then(|x| x.as_str()).and_then(parse_rate);
     let fps = rate("avg_frame_rate").or_else(|| rate("r_frame_rate"));
     let num_frames = s.get("nb_frames").and_then(|x| x.as_str()).and_then(|x| x.parse().ok());
-    Ok(VideoInfo { width, height, fps, num_frames })
+    let duration = v.get("format").and_then(|f| f.get("duration")).and_then(|x| x.as_str()).and_then(|x| x.parse::<f64>().ok());
+    Ok(VideoInfo { width, height, fps, num_frames, duration })
 }
 
 /// The last (at most two) non-empty lines of a tool's stderr, joined by `; ` (the error ffmpeg
@@ -131,6 +144,8 @@ pub struct FrameReader {
     width: usize,
     height: usize,
     index: usize,
+    /// The first frame this reader returns (see [`FrameReader::open_at`]).
+    start: usize,
     done: bool,
 }
 
@@ -140,13 +155,25 @@ impl FrameReader {
         FrameReader::open_live(path, info, roi, false)
     }
 
+    /// [`FrameReader::open`] whose first frame is frame number `start` (counted in decoding
+    /// order, as [`FrameReader::next_frame`] numbers them: ffmpeg decodes and drops the frames
+    /// before it). A `start` past the end gives no frames, not an error.
+    pub fn open_at(path: &Path, info: &VideoInfo, roi: Option<Roi>, start: usize) -> Result<FrameReader> {
+        FrameReader::spawn(path, info, roi, false, start)
+    }
+
     /// [`FrameReader::open`] for live use: a capture device (`/dev/video0`), or with `realtime`
     /// a file decoded no faster than its own frame rate.
     pub fn open_live(path: &Path, info: &VideoInfo, roi: Option<Roi>, realtime: bool) -> Result<FrameReader> {
+        FrameReader::spawn(path, info, roi, realtime, 0)
+    }
+
+    fn spawn(path: &Path, info: &VideoInfo, roi: Option<Roi>, realtime: bool, start: usize) -> Result<FrameReader> {
         // OpenCV (and so most Python MediaPipe pipelines) converts YUV with the BT.601 matrix
         // whatever the stream's tag says; do the same so keypoints match theirs.
         let (mut w, mut h) = (info.width, info.height);
-        let mut filter = "scale=in_color_matrix=bt601:flags=bicubic".to_string();
+        let mut filter = if start > 0 { format!("select=gte(n\\,{start}),") } else { String::new() };
+        filter.push_str("scale=in_color_matrix=bt601:flags=bicubic");
         if let Some(r) = roi {
             if r.x >= info.width || r.y >= info.height {
                 return Err(Error::new(
@@ -168,7 +195,7 @@ impl FrameReader {
             .stderr(Stdio::piped())
             .spawn()
             .map_err(|e| spawn_error(path, "ffmpeg", e))?;
-        Ok(FrameReader { child, path: path.to_path_buf(), width: w as usize, height: h as usize, index: 0, done: false })
+        Ok(FrameReader { child, path: path.to_path_buf(), width: w as usize, height: h as usize, index: start, start, done: false })
     }
 
     /// Size of the frames this reader returns.
@@ -201,7 +228,7 @@ impl FrameReader {
                 let _ = s.read_to_string(&mut err);
             }
             let line = last_lines(err.as_bytes());
-            if !status.success() || (self.index == 0 && got == 0) {
+            if !status.success() || (self.index == 0 && self.start == 0 && got == 0) {
                 let why = line.unwrap_or_else(|| format!("ffmpeg exited with {status}"));
                 return Err(Error::new(&self.path, format!("cannot decode video at frame {}: {why}", self.index)));
             }

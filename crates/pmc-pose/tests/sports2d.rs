@@ -147,3 +147,56 @@ fn fixture_clip_video_to_keypoints() {
     let again = read_video_keypoints(&dir.join("sports2d_demo_f0-29.mp4"), &opts).unwrap();
     assert_eq!(again.positions(), seq.positions());
 }
+
+/// The bundled sample (4 s, 120 frames; the container records no frame count, so the length is
+/// estimated from its duration) is tracked in two pieces in parallel. The join must hold every
+/// frame once, in order; the first piece is bit-identical to one tracker run from the start, the
+/// second close to it (it starts 15 frames early from a detection). Runs wherever ffmpeg is.
+#[test]
+fn pieces_tracked_in_parallel_join_into_the_sequential_track() {
+    if !have_ffmpeg() {
+        eprintln!("skipping: ffmpeg/ffprobe not on PATH");
+        return;
+    }
+    let video = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../samples/sports2d/sports2d_box.webm");
+    let opts = PoseOptions::default();
+    let info = pmc_pose::video::probe(&video).unwrap();
+    assert_eq!((info.num_frames, info.estimated_frames()), (None, Some(120)));
+    let starts = pmc_pose::segment_starts(0, 120);
+    assert_eq!(starts.len(), 2);
+    let (seq, stats) = pmc_pose::track_video(&video, &opts, &mut |_, _| {}).unwrap();
+    assert_eq!((seq.num_frames(), stats.frames), (120, 120));
+    assert_eq!(stats.detector_runs, 2, "one detection per piece");
+
+    // One tracker over every frame, as before the pieces.
+    let mut tracker = pmc_pose::PoseTracker::new(&opts, 30.0).unwrap();
+    let mut reader = pmc_pose::FrameReader::open(&video, &info, None).unwrap();
+    let mut whole = vec![];
+    while let Some((i, img)) = reader.next_frame().unwrap() {
+        whole.push(tracker.process(i, &img).unwrap().landmarks.expect("a person in every frame"));
+    }
+    assert_eq!(whole.len(), 120);
+    let dist = |t: usize| (0..33).map(|j| ((seq.get(t, j)[0] - whole[t][j][0]).powi(2) + (seq.get(t, j)[1] - whole[t][j][1]).powi(2)).sqrt()).sum::<f64>() / 33.0;
+    for t in 0..starts[1] {
+        assert_eq!(dist(t), 0.0, "frame {t} of the first piece differs");
+    }
+    let second: Vec<f64> = (starts[1]..120).map(dist).collect();
+    let mean = second.iter().sum::<f64>() / second.len() as f64;
+    eprintln!("second piece vs one tracker: mean {mean:.2} px, per frame {:?}", second.iter().map(|d| (d * 10.0).round() / 10.0).collect::<Vec<_>>());
+    // Where the arms pass overhead (frames 67-75) the left/right call is on a knife edge for any
+    // tracker (frame 71 is also the one furthest from MediaPipe's own track); elsewhere the two
+    // tracks agree within a pixel or two (measured: median 1.1 px, 0.87 of the frames within 5 px).
+    let mut sorted = second.clone();
+    sorted.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let median = sorted[sorted.len() / 2];
+    let within = second.iter().filter(|d| **d <= 5.0).count() as f64 / second.len() as f64;
+    assert!(median <= 1.5 && within >= 0.8, "the second piece: median {median:.2} px from the sequential track, {within:.2} of frames within 5 px");
+
+    // A reader that starts at a frame gives that frame first, numbered as in the whole video.
+    let mut late = pmc_pose::FrameReader::open_at(&video, &info, None, starts[1]).unwrap();
+    let mut all = pmc_pose::FrameReader::open(&video, &info, None).unwrap();
+    let want = std::iter::from_fn(|| all.next_frame().unwrap()).find(|(i, _)| *i == starts[1]).unwrap();
+    assert_eq!(late.next_frame().unwrap().unwrap(), want);
+    let mut past = pmc_pose::FrameReader::open_at(&video, &info, None, 500).unwrap();
+    assert_eq!(past.next_frame().unwrap(), None, "a start past the end gives no frames, not an error");
+}

@@ -100,14 +100,17 @@ async function busy(button, label, what, action) {
 /** Milliseconds the page measured itself (read by the browser test): `program_ms`, `edit_ms`. */
 const timings = (window.pmcTimings = {});
 
-// Skeletons: one player per canvas, all drawn by one requestAnimationFrame loop.
+// Skeletons: one player per canvas, all drawn by one requestAnimationFrame loop, which runs
+// only while there is a player (an idle page asks the browser for no frames).
 // ---------------------------------------------------------------------------
 
 const players = new Set();
-(function animate() {
+let animating = false;
+function animate() {
   for (const p of players) p.draw();
-  requestAnimationFrame(animate);
-})();
+  animating = players.size > 0;
+  if (animating) requestAnimationFrame(animate);
+}
 
 /** A joint worth drawing: present, finite, and not of (near) zero confidence. */
 const visible = (j) => j && Number.isFinite(j[0]) && Number.isFinite(j[1]) && !(j[2] <= 0.05);
@@ -144,6 +147,10 @@ class SkeletonPlayer {
     this.base = 0; // the frame shown at time t0 while playing; the frame shown while paused
     this.t0 = performance.now();
     players.add(this);
+    if (!animating) {
+      animating = true;
+      requestAnimationFrame(animate);
+    }
   }
 
   stop() {
@@ -679,6 +686,8 @@ async function sendLiveFrame() {
     $('live-count').style.color = r.concept ? conceptColor(r.concept) : '';
     $('live-frames').textContent = `${r.frames ?? '?'} frames`;
   } catch (e) {
+    // A frame answered after Stop ended its session is not an error.
+    if (live.session !== session) return;
     // One error, not one per frame: stop sending; Stop still ends the session.
     clearInterval(live.timer);
     showError(`live: ${e.message}`);

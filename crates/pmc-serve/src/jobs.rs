@@ -354,20 +354,30 @@ pub async fn cancel(State(app): State<Arc<App>>, Path(id): Path<String>) -> Resu
 pub async fn events(State(app): State<Arc<App>>, Path(id): Path<String>) -> Result<Response, ApiError> {
     let job = find(&app, &id)?;
     let rx = job.view.subscribe();
-    let stream = futures_util::stream::unfold((rx, false, true), |(mut rx, over, first)| async move {
+    // Progress at most every PROGRESS_EVERY (a job changes with every frame it tracks); the
+    // end at once.
+    let stream = futures_util::stream::unfold((rx, false, None), |(mut rx, over, last): (_, bool, Option<std::time::Instant>)| async move {
         if over {
             return None;
         }
-        if !first && rx.changed().await.is_err() {
-            return None;
-        }
-        let v = rx.borrow_and_update().clone();
+        let v = loop {
+            if last.is_some() && rx.changed().await.is_err() {
+                return None;
+            }
+            let v = rx.borrow_and_update().clone();
+            if v.ended() || last.is_none_or(|t| t.elapsed() >= PROGRESS_EVERY) {
+                break v;
+            }
+        };
         let ended = v.ended();
         let ev = Event::default().event(if ended { "end" } else { "progress" }).data(serde_json::to_string(&v).unwrap_or_default());
-        Some((Ok::<_, std::convert::Infallible>(ev), (rx, ended, false)))
+        Some((Ok::<_, std::convert::Infallible>(ev), (rx, ended, Some(std::time::Instant::now()))))
     });
     Ok(Sse::new(stream).keep_alive(KeepAlive::default()).into_response())
 }
+
+/// The shortest time between two progress events of one job's event stream.
+const PROGRESS_EVERY: std::time::Duration = std::time::Duration::from_millis(200);
 
 /// `GET /api/jobs/ID/video`: the job's video, with byte ranges (the page's `<video>` seeks).
 pub async fn video(State(app): State<Arc<App>>, Path(id): Path<String>, headers: HeaderMap) -> Result<Response, ApiError> {

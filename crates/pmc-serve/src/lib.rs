@@ -84,6 +84,9 @@ pub fn allowed_hosts(host: std::net::IpAddr, port: u16) -> Vec<String> {
 /// The state of a server with `cfg` (`port` is the one actually bound).
 pub fn app(cfg: Config) -> std::io::Result<Arc<App>> {
     let tmp = tempfile::Builder::new().prefix("pmc-serve-").tempdir()?;
+    // Load the pose models before serving rather than in the first video's job (about half a
+    // second); a missing model is reported by the jobs that need it.
+    drop(pmc_pose::PoseTracker::new(&cfg.pose, 30.0));
     Ok(Arc::new(App { allowed_hosts: allowed_hosts(cfg.host, cfg.port), jobs: jobs::Jobs::new(cfg.jobs), store: api::Store::default(), tmp, cfg }))
 }
 

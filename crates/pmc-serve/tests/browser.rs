@@ -21,6 +21,11 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..").canonicalize().expect("the repository root")
 }
 
+/// The fake camera's file: still for LEAD_S, the 4-s sample clip, still for TAIL_S (seconds).
+const LEAD_S: f64 = 0.5;
+const CLIP_S: f64 = 4.0;
+const TAIL_S: f64 = 3.0;
+
 fn ffmpeg_on_path() -> bool {
     std::process::Command::new("ffmpeg")
         .arg("-version")
@@ -188,12 +193,15 @@ fn page_end_to_end_in_headless_chromium() -> R<()> {
     let repo = repo();
     let work = tempfile::Builder::new().prefix("pmc-serve-browser-").tempdir()?;
 
-    // The fake camera's picture: the sample video as Y4M (Chromium loops it).
+    // The fake camera's picture: the sample video as Y4M, with the person standing still for
+    // half a second before it and three seconds after it (its first and last frames held), so
+    // that one pass of the file, which Chromium plays from the start when the page opens the
+    // camera and then loops, is two jumping jacks between two still stretches.
     let y4m = work.path().join("sports2d_box.y4m");
     let st = std::process::Command::new("ffmpeg")
         .args(["-nostdin", "-loglevel", "error", "-y", "-i"])
         .arg(repo.join("samples/sports2d/sports2d_box.webm"))
-        .args(["-pix_fmt", "yuv420p"])
+        .args(["-vf", &format!("tpad=start_duration={LEAD_S}:stop_duration={TAIL_S}:start_mode=clone:stop_mode=clone"), "-pix_fmt", "yuv420p"])
         .arg(&y4m)
         .status()?;
     assert!(st.success(), "ffmpeg could not convert the sample video to Y4M");
@@ -231,7 +239,12 @@ fn page_end_to_end_in_headless_chromium() -> R<()> {
     let tab = browser.new_tab()?;
     tab.set_default_timeout(Duration::from_secs(60));
 
-    // 1. Open the sample through the deep link; the program appears.
+    // 1. Open the sample through the deep link; the program appears. The browser has just
+    // started (a fresh profile, on this machine's two cores): the page is loaded once and the
+    // browser left a second to settle first, so that what is timed is the link opened in a
+    // running browser, as a user opens it.
+    tab.navigate_to(&format!("{url}/"))?.wait_until_navigated()?;
+    std::thread::sleep(Duration::from_secs(1));
     let t_nav = Instant::now();
     tab.navigate_to(&format!("{url}/?open=sample:sports2d"))?;
     wait_for(
@@ -298,14 +311,16 @@ fn page_end_to_end_in_headless_chromium() -> R<()> {
     wait_for(&tab, &canvas_drawn("synth-canvas"), Duration::from_secs(10), "the synthesised motion drawn")?;
     screenshot(&tab, &["synth-panel"], "serve_synth.png")?;
 
-    // 5. Live, from the fake camera (the sample clip, looped).
+    // 5. Live, from the fake camera. Stop once the stream's clock (frames at 15 a second, the
+    // page's LIVE_FPS) is a second into the still stretch after the clip, before the file loops.
     let t_live = Instant::now();
     click(&tab, "#live-start")?;
+    let stop_at = ((LEAD_S + CLIP_S + 1.0) * 15.0) as usize;
     wait_for(
         &tab,
-        "/^jump_jack \\d+$/.test(document.getElementById('live-count').textContent.trim())",
+        &format!("parseInt(document.getElementById('live-frames').textContent) >= {stop_at}"),
         Duration::from_secs(60),
-        "a live jump_jack count",
+        "the live stream past the clip",
     )?;
     let count = eval_str(&tab, "document.getElementById('live-count').textContent")?;
     let frames = eval_str(&tab, "document.getElementById('live-frames').textContent")?;
@@ -321,15 +336,9 @@ fn page_end_to_end_in_headless_chromium() -> R<()> {
     // been answered: the rate the server kept up with, for comparison with the times above.
     let sent: f64 = frames.split_whitespace().next().and_then(|n| n.parse().ok()).unwrap_or(f64::NAN);
     eprintln!("browser: live: {sent} frames in {:.1} s from Start to Stop ({:.1} frames/s of real time; the session assumes 15)", t_stop.as_secs_f64(), sent / t_stop.as_secs_f64());
-    // The fake camera loops the 4-s clip from wherever it is when the page starts reading it,
-    // and the server tracks 12-14 of its frames a second: the count varies from run to run
-    // (jump_jack x1 to x4 seen), so only the concept is asserted (the note says so).
-    assert!(live_program.starts_with("jump_jack x"), "live program: {live_program:?}");
-    if !live_program.starts_with("jump_jack x2 ") {
-        eprintln!("browser: note: the live program is not jump_jack x2: {live_program:?}");
-    }
+    assert!(live_program.starts_with("jump_jack x2 "), "live program: {live_program:?}");
     let shown = eval_str(&tab, "document.getElementById('live-count').textContent")?;
-    assert!(shown.trim().starts_with("jump_jack "), "the count on screen after Stop: {shown:?}");
+    assert_eq!(shown.trim(), "jump_jack 2", "the count on screen after Stop");
     screenshot(&tab, &["live-panel"], "serve_live.png")?;
 
     let errors = eval_str(&tab, "document.getElementById('error').hidden ? '' : document.getElementById('error').textContent")?;
