@@ -1,7 +1,7 @@
 //! Can whole-span pose features tell a known exercise from an unknown one, and learn a new one from
 //! a few clips? A feasibility experiment for the open-vocabulary issue, before any of it is built
 //! into the describer:
-//! `cargo run --release -p pmc-describe --example open_set -- DATASET [SEED [FOLDS_RUN [MAX_PER_CLASS]]]`
+//! `cargo run --release -p pmc-describe --example open_set -- DATASET [SEED [FOLDS_RUN [MAX_PER_CLASS [AUGMENT]]]]`
 //! (DATASET: `../shared/data/repcount_dev`, or `../shared/data/penn_action`, whose 1,258 clips make
 //! 225 softmax fits of a minute or so each: `../shared/data/penn_action 0 1 40` runs fold 0 only
 //! on at most 40 clips per action.)
@@ -19,7 +19,8 @@
 //! divided by the nearest class's own median training distance.
 //! Teaching: the same, with k = 1 or 3 of c's videos outside f (and their mirrors) added as an
 //! eighth class (repeated so that it weighs as much as an average known class); c's videos in f
-//! should be named c, known videos as before.
+//! should be named c, known videos as before. With AUGMENT = `crops` each taught example adds
+//! 8 crops of its span (0, 15 or 30% cut from either end) and those of its mirror.
 
 use pmc_describe::classify::{span_features, SpanClassifier, DEFAULT_LAMBDA};
 use pmc_describe::features::{mirror, prepare};
@@ -121,9 +122,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seed: u64 = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(0);
     let folds_run: usize = args.get(2).map(|s| s.parse()).transpose()?.unwrap_or(FOLDS);
     let max_per_class: usize = args.get(3).map(|s| s.parse()).transpose()?.unwrap_or(usize::MAX);
+    let augment = args.get(4).is_some_and(|s| s == "crops");
     let ds = pmc_io::read_input(std::path::Path::new(&path), pmc_io::Format::Auto)?;
-    // (features, features of the mirror, exercise) per video.
-    let mut videos: Vec<(Vec<f32>, Vec<f32>, String)> = vec![];
+    // (features, features of the mirror, exercise, features of crops of both) per video.
+    let mut videos: Vec<(Vec<f32>, Vec<f32>, String, Vec<Vec<f32>>)> = vec![];
     let mut per_class: BTreeMap<String, usize> = BTreeMap::new();
     for it in &ds.items {
         // A Penn Action clip has an action and no repetition spans: the whole clip.
@@ -137,12 +139,24 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             continue;
         }
         *seen += 1;
-        let feats = |s: &Sequence| -> Option<Vec<f32>> {
+        // The span, and with `crops` the span with 0, 15 or 30% cut from either end (8 crops).
+        let feats = |s: &Sequence| -> Option<(Vec<f32>, Vec<Vec<f32>>)> {
             let p = prepare(s).ok()?;
-            span_features(&p, a.min(p.num_frames() - 1), b.min(p.num_frames()).max(a + 1)).ok()
+            let (a, b) = (a.min(p.num_frames() - 1), b.min(p.num_frames()).max(a + 1));
+            let whole = span_features(&p, a, b).ok()?;
+            let mut crops = vec![];
+            if augment {
+                for (r1, r2) in [0.0, 0.15, 0.3].iter().flat_map(|x| [0.0, 0.15, 0.3].map(|y| (*x, y))).skip(1) {
+                    let n = (b - a) as f64;
+                    let (ca, cb) = (a + (r1 * n) as usize, b - (r2 * n) as usize);
+                    crops.push(span_features(&p, ca, cb.max(ca + 2)).ok()?);
+                }
+            }
+            Some((whole, crops))
         };
-        let (Some(f), Some(g)) = (feats(&it.sequence), feats(&mirror(&it.sequence))) else { continue };
-        videos.push((f, g, name));
+        let (Some((f, mut c1)), Some((g, c2))) = (feats(&it.sequence), feats(&mirror(&it.sequence))) else { continue };
+        c1.extend(c2);
+        videos.push((f, g, name, c1));
     }
     let concepts: Vec<String> = videos.iter().map(|v| v.2.clone()).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
     println!("{} videos, {} exercises: {}", videos.len(), concepts.len(), concepts.join(", "));
@@ -201,11 +215,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let mut t = train.clone();
                 let new = known.len();
                 // Repeated so that the new class weighs as much as an average known one.
-                let copies = (train.len() / known.len() / (2 * k)).max(1);
+                let per_example = 2 + videos[pool[0]].3.len();
+                let copies = (train.len() / known.len() / (per_example * k)).max(1);
                 for &i in &pool[..k] {
                     for _ in 0..copies {
                         t.push((videos[i].0.clone(), new));
                         t.push((videos[i].1.clone(), new));
+                        t.extend(videos[i].3.iter().map(|x| (x.clone(), new)));
                     }
                 }
                 let mut names = known.clone();
