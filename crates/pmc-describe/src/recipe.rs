@@ -138,6 +138,8 @@ pub(crate) struct Item {
     /// A clip label without a count: `transcript` is one concept, the target one or more
     /// repetitions of it; never part of a mix.
     pub(crate) one_or_more: bool,
+    /// The weight of this item's examples in the training loss.
+    pub(crate) weight: f64,
 }
 
 /// A random piece of an item: a crop of consecutive known repetitions (when it has any, with
@@ -191,7 +193,8 @@ pub(crate) fn epoch_examples(
             let pw = if k == n { 1.0 } else { 0.0 };
             if let Some((f, t)) = piece(it, cache, aug, pw, rng) {
                 let labels = label_symbols(&t, concepts)?;
-                out.push(if it.one_or_more { Example::one_or_more(f, labels[0]) } else { Example::new(f, labels) });
+                let ex = if it.one_or_more { Example::one_or_more(f, labels[0]) } else { Example::new(f, labels) };
+                out.push(Example { weight: it.weight, ..ex });
             }
         }
     }
@@ -267,6 +270,9 @@ pub struct RecipeParams {
     /// videos' early-stopping examples together), join the feature normalisation, and are never
     /// part of a mix, the phase counter's data or self-training.
     pub clip_labelled: usize,
+    /// The weight of a clip-labelled video's examples in the training loss (annotated and
+    /// synthesised ones weigh 1).
+    pub clip_weight: f64,
     /// Also fit the span classifier that names the described blocks with the network
     /// ([`crate::classify`], [`ModelConfig::classifier`]) on every real training video's blocks
     /// of annotated repetitions and whole clip-labelled videos, each with its mirror image
@@ -293,6 +299,7 @@ impl Default for RecipeParams {
             train_only: 0,
             val_extra: 0,
             clip_labelled: 0,
+            clip_weight: 1.0,
             classifier: true,
         }
     }
@@ -464,14 +471,14 @@ pub fn train_recipe(
             .map(|&v| {
                 let clip = is_clip(v);
                 let transcript = if clip { vec![videos[v].1.exercise.clone()] } else { videos[v].1.cycle_types.clone() };
-                Item { video: v, transcript, cycles: known[v].clone(), one_or_more: clip }
+                Item { video: v, transcript, cycles: known[v].clone(), one_or_more: clip, weight: if clip { p.clip_weight } else { 1.0 } }
             })
             .collect()
     };
     // Early stopping: the held-out training videos, whole, plus mixes of their runs (fixed).
     let val_items: Vec<Item> = val_i
         .iter()
-        .map(|&v| Item { video: v, transcript: videos[v].1.cycle_types.clone(), cycles: all_cycles(v), one_or_more: false })
+        .map(|&v| Item { video: v, transcript: videos[v].1.cycle_types.clone(), cycles: all_cycles(v), one_or_more: false, weight: 1.0 })
         .collect();
     let mut val: Vec<Example> = val_items
         .iter()

@@ -200,6 +200,11 @@ pub(crate) fn train_epochs(
         let mut tot = 0.0;
         for chunk in order.chunks(p.batch.max(1)) {
             let mut acc: Option<candle_core::Tensor> = None;
+            // The batch's weighted mean: an example of weight 0 takes no share of the step.
+            let wsum: f64 = chunk.iter().map(|&i| usable[i].weight).sum();
+            if wsum <= 0.0 {
+                continue;
+            }
             for &i in chunk {
                 let ex = usable[i];
                 let mut f = normalised(model, ex);
@@ -214,8 +219,8 @@ pub(crate) fn train_epochs(
                 let (t, v) = y.dims2().map_err(|e| DescribeError::Model(e.to_string()))?;
                 let z: Vec<f32> = y.flatten_all().and_then(|a| a.to_vec1()).map_err(|e| DescribeError::Model(e.to_string()))?;
                 let (l, g) = ex.loss(&z, t, v)?;
-                // Per-token loss, averaged over the batch.
-                let scale = 1.0 / (ex.labels.len().max(1) as f64 * chunk.len() as f64);
+                // Per-token loss, averaged over the batch by the examples' weights.
+                let scale = ex.weight / (ex.labels.len().max(1) as f64 * wsum);
                 tot += l / ex.labels.len().max(1) as f64;
                 let g: Vec<f64> = g.iter().map(|x| x * scale).collect();
                 let s = surrogate(&y, &g)?;

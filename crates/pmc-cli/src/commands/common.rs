@@ -126,6 +126,15 @@ pub fn at_most<const MAX: usize>(s: &str) -> Result<usize, String> {
     Ok(n)
 }
 
+/// A number in [0, 1] (a weight or a fraction).
+pub fn unit_interval(s: &str) -> Result<f64, String> {
+    let x: f64 = s.trim().parse().map_err(|_| format!("'{s}': expected a number"))?;
+    if !(0.0..=1.0).contains(&x) {
+        return Err(format!("{x} is not between 0 and 1"));
+    }
+    Ok(x)
+}
+
 /// `n` rounded, with thousands separators (`3,000,100,000`).
 pub fn thousands(n: f64) -> String {
     if !n.is_finite() || n >= 1e20 {

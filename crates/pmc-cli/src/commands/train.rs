@@ -86,6 +86,10 @@ pub struct RecipeOpts {
     /// Learning rate.
     #[arg(long, default_value_t = 2e-3)]
     pub lr: f64,
+    /// The weight of a clip-labelled video (an action label without counts: Penn Action) in the
+    /// training loss; annotated videos weigh 1.
+    #[arg(long, default_value_t = 1.0, value_parser = super::common::unit_interval)]
+    pub clip_weight: f64,
     /// Epochs without improvement before early stopping.
     #[arg(long, default_value_t = 10)]
     pub patience: usize,
@@ -221,6 +225,7 @@ impl RecipeOpts {
             },
             seed: self.seed,
             committee: self.committee as usize,
+            clip_weight: self.clip_weight,
             ..RecipeParams::default()
         }
     }
