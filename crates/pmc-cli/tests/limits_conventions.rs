@@ -178,7 +178,7 @@ fn training_counts_have_limits() {
     let r = pmc(d.path(), &["eval", "synthesis", "nothing_here", "--runs", "100000000"]);
     assert!(r.code == Some(2) && r.stderr.contains("more than the limit of"), "{}", r.stderr);
     for v in ["1.5", "-0.1", "x"] {
-        let r = pmc(d.path(), &["train", "nothing_here", "-o", "m", "--clip-weight", v]);
+        let r = pmc(d.path(), &["train", "nothing_here", "-o", "m", &format!("--clip-weight={v}")]);
         assert!(r.code == Some(2) && r.stderr.contains("--clip-weight"), "{v}: {}", r.stderr);
     }
 }
