@@ -271,8 +271,9 @@ pub fn track_video_cancellable(path: &Path, opts: &PoseOptions, progress: Progre
     PoseTracker::new(opts, fps)?;
     let stop = std::sync::atomic::AtomicBool::new(false);
     let warm_detections = std::sync::atomic::AtomicUsize::new(0);
-    // One piece: frames start..end through its own decoder and tracker, each sent as it is done.
-    type Msg = (usize, Result<Option<(usize, FramePose)>>);
+    // One piece: frames start..end through its own decoder and tracker, each sent as it is done,
+    // then its error if it failed.
+    type Msg = (usize, Result<(usize, FramePose)>);
     let piece = |k: usize, from: usize, to: usize, tx: std::sync::mpsc::Sender<Msg>| {
         let run = || -> Result<()> {
             let mut tracker = PoseTracker::new(opts, fps)?;
@@ -287,14 +288,15 @@ pub fn track_video_cancellable(path: &Path, opts: &PoseOptions, progress: Progre
                     warm_detections.fetch_add(r.detector_ran as usize, Relaxed);
                     continue;
                 }
-                if tx.send((k, Ok(Some((i, r))))).is_err() {
+                if tx.send((k, Ok((i, r)))).is_err() {
                     break;
                 }
             }
             Ok(())
         };
-        let end = run().map(|_| None);
-        let _ = tx.send((k, end));
+        if let Err(e) = run() {
+            let _ = tx.send((k, Err(e)));
+        }
     };
     let mut pieces: Vec<Vec<(usize, FramePose)>> = vec![vec![]; starts.len()];
     let mut failure: Option<(usize, Error)> = None;
@@ -310,12 +312,11 @@ pub fn track_video_cancellable(path: &Path, opts: &PoseOptions, progress: Progre
         let mut done = 0;
         for (k, msg) in rx {
             match msg {
-                Ok(Some(f)) => {
+                Ok(f) => {
                     pieces[k].push(f);
                     done += 1;
                     progress(done, total);
                 }
-                Ok(None) => {}
                 Err(e) => {
                     stop.store(true, Relaxed);
                     if failure.as_ref().is_none_or(|(j, _)| k < *j) {
@@ -337,12 +338,10 @@ pub fn track_video_cancellable(path: &Path, opts: &PoseOptions, progress: Progre
     let mut stats = RunStats { frames: 0, detected: 0, detector_runs: warm_detections.into_inner(), dropped: 0, seconds: 0.0 };
     // A piece can end early only where the video does (its length was over-estimated); then
     // every later piece is empty.
-    let mut expected = first;
-    for (i, r) in pieces.into_iter().flatten() {
+    for ((i, r), expected) in pieces.into_iter().flatten().zip(first..) {
         if i != expected {
             return Err(Error::new(path, format!("the decoder skipped from frame {expected} to {i}")));
         }
-        expected += 1;
         stats.frames += 1;
         stats.detector_runs += r.detector_ran as usize;
         match r.landmarks {
