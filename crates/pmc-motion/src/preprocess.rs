@@ -218,6 +218,99 @@ pub fn per_frame_normalise(seq: &Sequence) -> Sequence {
     out
 }
 
+/// Standard lengths in body heights (anthropometric tables, rounded) and weights, keyed by
+/// common-13 joint pairs: upper arms, forearms, torso sides, thighs, shanks, and at half weight the
+/// shoulder and hip widths (foreshortened in side views).
+const LIMBS: [(usize, usize, f64, f64); 12] = [
+    (1, 3, 0.186, 1.0),
+    (3, 5, 0.146, 1.0),
+    (2, 4, 0.186, 1.0),
+    (4, 6, 0.146, 1.0),
+    (1, 7, 0.29, 1.0),
+    (2, 8, 0.29, 1.0),
+    (7, 9, 0.245, 1.0),
+    (9, 11, 0.246, 1.0),
+    (8, 10, 0.245, 1.0),
+    (10, 12, 0.246, 1.0),
+    (1, 2, 0.23, 0.5),
+    (7, 8, 0.17, 0.5),
+];
+
+/// The width/height ratio r of one common-13 frame: the r in [1/4, 4] (log grid) for which the
+/// limb lengths sqrt(r^2 dx^2 + dy^2), scaled by their best common factor, are closest (weighted
+/// relative squared error) to the standard ones. `None` for a degenerate frame.
+fn frame_ratio(f: &[[f64; 2]]) -> Option<f64> {
+    const STEPS: usize = 80;
+    let d: Vec<(f64, f64, f64, f64)> = LIMBS
+        .iter()
+        .map(|&(i, j, l, w)| ((f[j][0] - f[i][0]).powi(2), (f[j][1] - f[i][1]).powi(2), l, w))
+        .collect();
+    if d.iter().any(|x| !(x.0.is_finite() && x.1.is_finite())) {
+        return None;
+    }
+    let mut best: Option<(f64, f64)> = None;
+    for k in 0..=STEPS {
+        let r = 4f64.powf(2.0 * k as f64 / STEPS as f64 - 1.0);
+        let m: Vec<f64> = d.iter().map(|x| (r * r * x.0 + x.1).sqrt()).collect();
+        let (num, den) = d.iter().zip(&m).fold((0.0, 0.0), |(a, b), (x, mk)| (a + x.3 * mk * x.2, b + x.3 * mk * mk));
+        if den <= 0.0 {
+            continue;
+        }
+        let sc = num / den;
+        let err: f64 = d.iter().zip(&m).map(|(x, mk)| x.3 * ((sc * mk - x.2) / x.2).powi(2)).sum();
+        if best.is_none_or(|(e, _)| err < e) {
+            best = Some((err, r));
+        }
+    }
+    best.map(|b| b.1)
+}
+
+/// Each frame's width/height ratio as per-frame normalisation lost it, re-estimated from limb-length
+/// constancy: with normalised limb vectors (dx, dy) the true squared lengths are proportional to
+/// r^2 dx^2 + dy^2, so r is the grid value that best fits standard adult limb proportions (arms,
+/// torso sides, legs: the limbs that stay roughly in the image plane in these exercises),
+/// smoothed over time by a running median of 15 frames (frames where it cannot be estimated take
+/// the sequence's median, else 1). `None` for a layout other than common-13 or no frames.
+pub fn aspect_ratios(seq: &Sequence) -> Option<Vec<f64>> {
+    if seq.layout() != crate::Layout::Common13 || seq.num_frames() == 0 {
+        return None;
+    }
+    let t_n = seq.num_frames();
+    let raw: Vec<Option<f64>> = (0..t_n).map(|t| frame_ratio(seq.frame(t))).collect();
+    let fallback = {
+        let mut v: Vec<f64> = raw.iter().flatten().copied().collect();
+        v.sort_by(|a, b| a.total_cmp(b));
+        v.get(v.len() / 2).copied().unwrap_or(1.0)
+    };
+    const HALF: usize = 7;
+    Some(
+        (0..t_n)
+            .map(|t| {
+                let mut w: Vec<f64> = raw[t.saturating_sub(HALF)..(t + HALF + 1).min(t_n)].iter().flatten().copied().collect();
+                if w.is_empty() {
+                    return fallback;
+                }
+                w.sort_by(|a, b| a.total_cmp(b));
+                w[w.len() / 2]
+            })
+            .collect(),
+    )
+}
+
+/// The sequence with frame t's x extent multiplied by `ratios[t]` about the frame's x centre
+/// (height kept). `ratios` must have one value per frame.
+pub fn rescale_width(seq: &Sequence, ratios: &[f64]) -> Sequence {
+    let centre: Vec<f64> = (0..seq.num_frames())
+        .map(|t| {
+            let f = seq.frame(t);
+            let lo = f.iter().map(|p| p[0]).filter(|v| v.is_finite()).fold(f64::MAX, f64::min);
+            let hi = f.iter().map(|p| p[0]).filter(|v| v.is_finite()).fold(f64::MIN, f64::max);
+            if lo <= hi { 0.5 * (lo + hi) } else { CANVAS / 2.0 }
+        })
+        .collect();
+    seq.map_positions(|t, _, p| [centre[t] + (p[0] - centre[t]) * ratios[t], p[1]])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
