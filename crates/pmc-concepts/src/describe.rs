@@ -15,6 +15,29 @@ pub fn prepare(seq: &Sequence) -> Result<Sequence> {
     Ok(pmc_describe::features::prepare(seq)?)
 }
 
+/// The body-space preparation (common-13 layout, missing joints interpolated, canonical frame; no
+/// per-frame normalisation): keypoints in pixels keep their proportions, aspect ratio and vertical
+/// travel ([`crate::ConceptSpace::Body`]). A per-frame-normalised source comes out as
+/// [`prepare`] gives it.
+pub fn prepare_body(seq: &Sequence) -> Result<Sequence> {
+    if seq.is_empty() {
+        return Err(Error::Learn("empty sequence (no frames)".into()));
+    }
+    let s = seq.to_layout(pmc_describe::features::LAYOUT).map_err(|e| Error::Learn(e.to_string()))?;
+    let s = pmc_motion::preprocess::interpolate_missing(&s).map_err(|e| Error::Learn(e.to_string()))?;
+    if s.space == pmc_motion::CoordSpace::UnitPerFrame {
+        return prepare(seq);
+    }
+    let (s, _) = pmc_motion::preprocess::to_canonical(&s).map_err(|e| Error::Learn(e.to_string()))?;
+    Ok(s)
+}
+
+/// Whether a sequence comes with real body proportions: keypoints in pixels or in world units
+/// (not per-frame normalised, not a unit square of unknown aspect, not already canonical).
+pub fn has_real_body(seq: &Sequence) -> bool {
+    matches!(seq.space, pmc_motion::CoordSpace::Pixels | pmc_motion::CoordSpace::World)
+}
+
 /// Primitives of a prepared sequence (default extraction parameters).
 pub fn primitives(prepared: &Sequence) -> Result<ConcreteProgram> {
     Ok(pmc_primitives::extract(prepared, &ExtractParams::default())?)
@@ -72,6 +95,11 @@ pub struct LearnOptions {
     /// a concept face the same way: a per-index mean over left- and right-facing side views would
     /// be neither.
     pub one_facing: bool,
+    /// Learn a concept from the sequences with real bodies (unnormalised keypoints, in
+    /// [`prepare_body`]'s space) wherever it has occurrences there; other concepts are learnt
+    /// from the per-frame-normalised ones. Off (the default): every sequence is per-frame
+    /// normalised, the space the description model reads (`pmc concepts learn` turns it on).
+    pub body_space: bool,
 }
 
 impl Default for LearnOptions {
@@ -82,6 +110,7 @@ impl Default for LearnOptions {
             fps: 30.0,
             extract: ExtractParams::default(),
             one_facing: true,
+            body_space: false,
         }
     }
 }
@@ -138,6 +167,33 @@ pub fn occurrences_in_spans(
     out
 }
 
+/// The frames [first, last + 1) where a prepared sequence moves: its per-frame speed (the summed
+/// joint displacement to the next frame, smoothed over 5 frames) at least a tenth of its 90th
+/// percentile. The whole sequence when it never moves.
+pub fn active_span(prep: &Sequence) -> (usize, usize) {
+    let t_n = prep.num_frames();
+    if t_n < 3 {
+        return (0, t_n);
+    }
+    let raw: Vec<f64> = (0..t_n - 1)
+        .map(|t| prep.frame(t).iter().zip(prep.frame(t + 1)).map(|(a, b)| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()).sum())
+        .collect();
+    let speed: Vec<f64> = (0..raw.len())
+        .map(|t| {
+            let w = &raw[t.saturating_sub(2)..(t + 3).min(raw.len())];
+            w.iter().sum::<f64>() / w.len() as f64
+        })
+        .collect();
+    let mut sorted = speed.clone();
+    sorted.sort_by(|a, b| a.total_cmp(b));
+    let p90 = sorted[((0.9 * (sorted.len() - 1) as f64).round() as usize).min(sorted.len() - 1)];
+    let on: Vec<usize> = (0..speed.len()).filter(|&t| p90 > 0.0 && speed[t] >= 0.1 * p90).collect();
+    match (on.first(), on.last()) {
+        (Some(&a), Some(&b)) => (a, (b + 2).min(t_n)),
+        _ => (0, t_n),
+    }
+}
+
 /// [`learn_with`] at the default options: occurrences from forced alignment when a model is given
 /// (with its extraction parameters), from the annotated spans otherwise.
 pub fn learn_from_dataset(
@@ -181,41 +237,112 @@ pub fn learn_with(
         return Err(Error::Learn("occurrences from alignments need a description model".into()));
     }
     let mut log = LearnLog::default();
-    let mut annotated: Vec<Occurrence> = Vec::new();
-    let mut aligned: Vec<Occurrence> = Vec::new();
+    // Occurrences per space: [normalised, body].
+    let mut annotated: [Vec<Occurrence>; 2] = [Vec::new(), Vec::new()];
+    let mut aligned: [Vec<Occurrence>; 2] = [Vec::new(), Vec::new()];
     for it in &ds.items {
         let Some(labels) = &it.labels else { continue };
+        // A clip with an action label and no repetitions (Penn Action's, as concept names): its
+        // occurrences are the repetitions of the blocks the model describes as that action.
+        let clip_action = (labels.cycles.is_empty() && !labels.exercise.is_empty()).then(|| labels.exercise.clone());
         let name = it.sequence.source.name.clone();
-        let prep = match prepare(&it.sequence) {
+        let body = opts.body_space && has_real_body(&it.sequence);
+        let prep = match if body { prepare_body(&it.sequence) } else { prepare(&it.sequence) } {
             Ok(p) => p,
             Err(e) => {
                 log.skipped.push(format!("{name}: {e}"));
                 continue;
             }
         };
-        let prep = if opts.one_facing && faces_left(&prep) {
+        let flip = opts.one_facing && faces_left(&prep);
+        let prep = if flip {
             log.mirrored += 1;
             pmc_describe::features::mirror(&prep)
         } else {
             prep
         };
         log.sequences += 1;
+        let k = usize::from(body);
+        if let Some(action) = clip_action {
+            let Some(m) = model else {
+                log.skipped.push(format!("{name}: labelled {action} without repetitions, and no description model to find them"));
+                continue;
+            };
+            match Describer::new(m).describe(&it.sequence) {
+                Ok(d) => {
+                    // Mirroring keeps frame numbers, so the spans serve the mirrored preparation.
+                    let mut sp: Vec<(usize, usize, String)> = spans(&d).into_iter().filter(|x| x.2 == action).collect();
+                    // One repetition: the description keeps only the units its token was emitted
+                    // on (a fraction of the movement), so the occurrence is the clip's active span.
+                    if sp.len() == 1 {
+                        let (a, b) = active_span(&prep);
+                        sp[0].0 = a;
+                        sp[0].1 = b;
+                    }
+                    if sp.is_empty() {
+                        log.skipped.push(format!("{name}: not described as {action}"));
+                    }
+                    aligned[k].extend(occurrences_in_spans(&prep, &name, &sp, &opts.extract, false));
+                }
+                Err(e) => log.skipped.push(format!("{name}: description: {e}")),
+            }
+            continue;
+        }
         let d = description_from_labels(labels, &name, it.sequence.num_frames());
-        annotated.extend(occurrences_in_spans(&prep, &name, &spans(&d), &opts.extract, true));
+        annotated[k].extend(occurrences_in_spans(&prep, &name, &spans(&d), &opts.extract, true));
         if let (OccurrenceSource::Aligned, Some(m)) = (opts.source, model) {
             let toks: Vec<String> = labels.cycle_types.clone();
             match Describer::new(m).align(&it.sequence, &toks) {
-                Ok(a) => aligned.extend(occurrences_in_spans(&prep, &name, &spans(&a), &opts.extract, false)),
+                Ok(a) => aligned[k].extend(occurrences_in_spans(&prep, &name, &spans(&a), &opts.extract, false)),
                 Err(e) => log.skipped.push(format!("{name}: alignment: {e}")),
             }
         }
     }
-    log.annotated = annotated.len();
-    log.aligned = aligned.len();
-    if annotated.is_empty() && aligned.is_empty() {
+    log.annotated = annotated.iter().map(Vec::len).sum();
+    log.aligned = aligned.iter().map(Vec::len).sum();
+    if log.annotated + log.aligned == 0 {
         return Err(Error::Learn("no labelled sequence with repetitions in the dataset".into()));
     }
-    let occ = if opts.source == OccurrenceSource::Aligned { &aligned } else { &annotated };
-    let lib = ConceptLibrary::learn(occ, &annotated, pmc_describe::features::LAYOUT, opts.fps, &opts.params, provenance)?;
+    // Per space: the occurrences (annotated ones, or with `Aligned` the aligned ones; clips only
+    // ever have aligned ones) and the similarity filter's references (the annotated ones, or the
+    // occurrences themselves where a concept has none).
+    let sets: Vec<(Vec<Occurrence>, Vec<Occurrence>)> = (0..2)
+        .map(|k| {
+            let clip_concepts: std::collections::BTreeSet<&str> = aligned[k].iter().map(|o| o.concept.as_str()).collect();
+            let annotated_concepts: std::collections::BTreeSet<&str> = annotated[k].iter().map(|o| o.concept.as_str()).collect();
+            let mut occ: Vec<Occurrence> =
+                if opts.source == OccurrenceSource::Aligned { aligned[k].clone() } else { annotated[k].clone() };
+            // Concepts seen only in clips come from their aligned occurrences in either mode.
+            if opts.source == OccurrenceSource::Annotated {
+                occ.extend(aligned[k].iter().filter(|o| !annotated_concepts.contains(o.concept.as_str())).cloned());
+            }
+            let mut refs = annotated[k].clone();
+            refs.extend(aligned[k].iter().filter(|o| clip_concepts.contains(o.concept.as_str()) && !annotated_concepts.contains(o.concept.as_str())).cloned());
+            (occ, refs)
+        })
+        .collect();
+    let body_names: std::collections::BTreeSet<String> = sets[1].0.iter().map(|o| o.concept.clone()).collect();
+    let mut parts: Vec<ConceptLibrary> = Vec::new();
+    for (k, (occ, refs)) in sets.iter().enumerate() {
+        // A concept with real-body occurrences is learnt from those alone.
+        let occ: Vec<Occurrence> = occ.iter().filter(|o| k == 1 || !body_names.contains(&o.concept)).cloned().collect();
+        if occ.is_empty() {
+            continue;
+        }
+        let mut lib = ConceptLibrary::learn(&occ, refs, pmc_describe::features::LAYOUT, opts.fps, &opts.params, provenance)?;
+        if k == 1 {
+            lib.concepts.iter_mut().for_each(|c| c.space = crate::ConceptSpace::Body);
+        }
+        parts.push(lib);
+    }
+    let mut lib = parts.remove(0);
+    for p in parts {
+        lib.concepts.extend(p.concepts);
+        lib.excluded.extend(p.excluded.into_iter().filter(|r| !body_names.contains(&r.name)));
+    }
+    lib.concepts.sort_by(|a, b| a.name.cmp(&b.name));
+    let learnt: std::collections::BTreeSet<String> = lib.concepts.iter().map(|c| c.name.clone()).collect();
+    lib.excluded.retain(|r| !learnt.contains(&r.name));
+    lib.validate()?;
     Ok((lib, log))
 }

@@ -360,6 +360,7 @@ impl Timeline {
                             end_frame: b.frame,
                             primitives: (k0, b.prims.len()),
                             real: true,
+                            body: false,
                         });
                         prev_concept = Some(concept.clone());
                     } else {
@@ -408,6 +409,7 @@ impl Timeline {
                         end_frame: b.frame,
                         primitives: range,
                         real: false,
+                        body: c.space == crate::ConceptSpace::Body,
                     });
                     prev_concept = Some(concept.clone());
                     let _ = (f0, k0);

@@ -135,6 +135,33 @@ pub struct ConceptModel {
     /// fields above are the first group). Empty for a one-group library.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub modes: Vec<ConceptMode>,
+    /// The coordinate space its occurrences came in (files without it: normalised).
+    #[serde(default)]
+    pub space: ConceptSpace,
+}
+
+/// The coordinate space a concept was learnt in. Both are the canonical 512 frame with the body
+/// about 400 units tall; they differ in what a frame's proportions mean.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ConceptSpace {
+    /// Per-frame normalised (RepCount's keypoints, the description model's input): every frame
+    /// stretched to fill the square, so proportions and vertical travel are lost; drawn through
+    /// [`crate::display::restore_aspect`].
+    #[default]
+    Normalised,
+    /// Real bodies (keypoints in pixels, such as Penn Action's): scaled per clip by its median
+    /// head-to-ankle height and centred, so proportions, aspect ratio and vertical travel are kept.
+    Body,
+}
+
+impl std::fmt::Display for ConceptSpace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            ConceptSpace::Normalised => "normalised",
+            ConceptSpace::Body => "body",
+        })
+    }
 }
 
 /// A further group of one concept's occurrences (same l*_c): one more camera view or style.
@@ -163,6 +190,7 @@ impl ConceptModel {
             primitives: m.primitives.clone(),
             report: self.report.clone(),
             modes: Vec::new(),
+            space: self.space,
         }))
     }
 
@@ -742,6 +770,7 @@ impl ConceptLibrary {
                 primitives: first.primitives,
                 report: rep,
                 modes,
+                space: ConceptSpace::Normalised,
             };
             let occ_ext = kept.iter().map(|o| extent(&o.primitives)).sum::<f64>() / kept.len() as f64;
             model.report.amplitude_ratio = (occ_ext > 1e-9).then(|| extent(&mean_repetition(&model)) / occ_ext);
@@ -894,9 +923,13 @@ impl ConceptLibrary {
             "{:<16} {:>6} {:>9} {:>6} {:>9} {:>9} {:>5} {:>9} {:>5}  source / note (F = {})\n",
             "concept", "found", "len-kept", "refs", "within-F", "sim-kept", "l*_c", "med-dist", "amp", self.params.similarity_threshold
         );
-        let rows = self.concepts.iter().map(|c| (&c.report, true)).chain(self.excluded.iter().map(|r| (r, false)));
-        for (r, included) in rows {
+        let rows = self.concepts.iter().map(|c| (&c.report, Some(c.space))).chain(self.excluded.iter().map(|r| (r, None)));
+        for (r, space) in rows {
+            let included = space.is_some();
             let mut note = r.source.clone();
+            if space == Some(ConceptSpace::Body) {
+                note.push_str(" (real bodies)");
+            }
             if let Some(t) = r.relaxed_threshold {
                 let how = match self.params.fallback {
                     Fallback::Nearest => "the nearest to a reference",

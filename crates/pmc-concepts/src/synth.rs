@@ -137,6 +137,9 @@ pub struct OutRepetition {
     pub primitives: (usize, usize),
     /// Real primitives of the input (editing) rather than sampled ones.
     pub real: bool,
+    /// Sampled from a concept learnt from real bodies ([`crate::ConceptSpace::Body`]): its limbs
+    /// are held at constant lengths ([`Synthesis::sequence`]).
+    pub body: bool,
 }
 
 /// The result of synthesis or editing.
@@ -147,10 +150,61 @@ pub struct Synthesis {
 }
 
 impl Synthesis {
-    /// The keypoints (canonical, fully observed).
+    /// The keypoints (canonical, fully observed). In the repetitions sampled from real-body
+    /// concepts every limb is held at its median length over the repetition (directions kept,
+    /// from the shoulders and hips outwards, [`hold_limb_lengths`]): each joint's curve is sampled
+    /// on its own, so without this a forearm would stretch and shrink as no real one does.
     pub fn sequence(&self) -> Result<Sequence> {
-        Ok(self.program.execute()?)
+        let mut seq = self.program.execute()?;
+        for r in self.repetitions.iter().filter(|r| r.body) {
+            seq = hold_limb_lengths(&seq, r.start_frame, r.end_frame.min(seq.num_frames()));
+        }
+        Ok(seq)
     }
+}
+
+/// Common-13 limb chains from the shoulders and hips outwards (parent, child): upper arm, forearm,
+/// thigh, shank on each side.
+const CHAINS: [[(usize, usize); 2]; 4] = [[(1, 3), (3, 5)], [(2, 4), (4, 6)], [(7, 9), (9, 11)], [(8, 10), (10, 12)]];
+
+/// The sequence with, in frames [a, b), every limb of a common-13 body held at its median length
+/// over those frames: outwards along each chain, the child joint is put at that length along the
+/// limb's direction and the rest of the chain moves with it. Other layouts are returned as they are.
+pub fn hold_limb_lengths(seq: &Sequence, a: usize, b: usize) -> Sequence {
+    if seq.layout() != pmc_motion::Layout::Common13 || a >= b {
+        return seq.clone();
+    }
+    let len = |p: [f64; 2], q: [f64; 2]| ((q[0] - p[0]).powi(2) + (q[1] - p[1]).powi(2)).sqrt();
+    let mut target = [[0.0f64; 2]; 4];
+    for (c, chain) in CHAINS.iter().enumerate() {
+        for (k, &(p, q)) in chain.iter().enumerate() {
+            let mut l: Vec<f64> = (a..b).map(|t| len(seq.get(t, p), seq.get(t, q))).collect();
+            l.sort_by(|x, y| x.total_cmp(y));
+            target[c][k] = l[l.len() / 2];
+        }
+    }
+    let j = seq.num_joints();
+    let mut xy = seq.positions().to_vec();
+    for t in a..b {
+        let f = &mut xy[t * j..(t + 1) * j];
+        for (c, chain) in CHAINS.iter().enumerate() {
+            for (k, &(p, q)) in chain.iter().enumerate() {
+                let (pp, qq) = (f[p], f[q]);
+                let d = len(pp, qq);
+                if d < 1e-9 {
+                    continue;
+                }
+                let s = target[c][k] / d;
+                let moved = [pp[0] + (qq[0] - pp[0]) * s, pp[1] + (qq[1] - pp[1]) * s];
+                let shift = [moved[0] - qq[0], moved[1] - qq[1]];
+                // The child and everything after it on the chain move together.
+                for &(_, r) in &chain[k..] {
+                    f[r] = [f[r][0] + shift[0], f[r][1] + shift[1]];
+                }
+            }
+        }
+    }
+    seq.map_positions(|t, jj, _| xy[t * j + jj])
 }
 
 /// The largest frame-to-frame joint displacement of a sequence (canonical units).
@@ -458,6 +512,7 @@ pub fn synthesize(lib: &ConceptLibrary, program: &Program, opts: &SynthOptions) 
                 end_frame: b.frame,
                 primitives: range,
                 real: false,
+                body: c.space == crate::ConceptSpace::Body,
             });
             k += 1;
         }
@@ -482,6 +537,38 @@ mod tests {
     }
 
     #[test]
+    fn limbs_are_held_at_their_median_length() {
+        use pmc_motion::{CoordSpace, Layout};
+        // A body whose left forearm stretches from 50 to 90 units over five frames.
+        let frames: Vec<[f64; 2]> = (0..5)
+            .flat_map(|t| {
+                let mut f = vec![[256.0, 100.0]; 13];
+                f[1] = [230.0, 150.0];
+                f[3] = [230.0, 200.0];
+                f[5] = [230.0, 250.0 + 10.0 * t as f64];
+                f[2] = [280.0, 150.0];
+                f[4] = [280.0, 200.0];
+                f[6] = [280.0, 250.0];
+                for (k, y) in [(7, 260.0), (8, 260.0), (9, 330.0), (10, 330.0), (11, 400.0), (12, 400.0)] {
+                    f[k] = [if k % 2 == 1 { 236.0 } else { 276.0 }, y];
+                }
+                f
+            })
+            .collect();
+        let seq = Sequence::from_positions(Layout::Common13, frames, CoordSpace::Canonical).unwrap();
+        let held = hold_limb_lengths(&seq, 0, 5);
+        for t in 0..5 {
+            // The median forearm (70) everywhere, pointing down as before; the rest unchanged.
+            let (e, w) = (held.get(t, 3), held.get(t, 5));
+            assert!((w[1] - e[1] - 70.0).abs() < 1e-9 && (w[0] - e[0]).abs() < 1e-9);
+            assert_eq!(held.get(t, 6), seq.get(t, 6));
+        }
+        // Frames outside the span and other layouts are untouched.
+        assert_eq!(hold_limb_lengths(&seq, 0, 2).get(4, 5), seq.get(4, 5));
+        assert_eq!(hold_limb_lengths(&seq, 3, 3).positions(), seq.positions());
+    }
+
+    #[test]
     fn nearest_real_pose_searches_every_group() {
         // One joint: the first group stores x = 0 and 10, the second x = 100, the third none.
         let c = ConceptModel {
@@ -495,6 +582,7 @@ mod tests {
                 ConceptMode { occurrences: 3, start_pose: g(vec![100.0, 0.0]), start_poses: vec![vec![100.0, 0.0]], primitives: vec![g(vec![0.0; 7])] },
                 ConceptMode { occurrences: 3, start_pose: g(vec![50.0, 0.0]), start_poses: Vec::new(), primitives: vec![g(vec![0.0; 7])] },
             ],
+            space: Default::default(),
         };
         assert_eq!(nearest_real_pose(&c, &[[80.0, 0.0]]).unwrap(), (vec![[100.0, 0.0]], 1));
         assert_eq!(nearest_real_pose(&c, &[[7.0, 0.0]]).unwrap(), (vec![[10.0, 0.0]], 0));

@@ -8,6 +8,7 @@
 //!   eigen-decompositions, [`linalg`]), Acc, Div, MM; exact DTW, APE and AVE; mean and 95% interval;
 //! * [`data`]: the video split, real repetitions in the space synthesis outputs;
 //! * [`baselines`]: nearest training repetition copy, whole-repetition Gaussian;
+//! * [`plausibility`]: limb lengths, joint angles, proportions and travel of motion against real clips;
 //! * [`suite`]: the whole protocol over independent runs and its report; [`plot`]: the cov_f
 //!   ablation figure.
 //!
@@ -19,6 +20,7 @@ pub mod classifier;
 pub mod data;
 pub mod linalg;
 pub mod metrics;
+pub mod plausibility;
 pub mod plot;
 pub mod suite;
 

@@ -17,19 +17,24 @@ pub struct Args {
 
 #[derive(clap::Subcommand)]
 pub enum Sub {
-    /// Learn a library from a labelled dataset (RepCount layout): occurrences from forced alignment
-    /// of the transcripts with the description model (or from the annotated boundaries), length
-    /// filtering to the modal primitive count, similarity filtering against the annotated
-    /// repetitions, one Gaussian per primitive index.
+    /// Learn a library from labelled datasets (RepCount layout, Penn Action clips): occurrences from
+    /// the annotated boundaries (or forced alignment of the transcripts with the description model;
+    /// a clip labelled with an action only: the repetitions the model describes as that action),
+    /// length filtering to the modal primitive count, similarity filtering, one Gaussian per
+    /// primitive index. A concept with occurrences in real bodies (unnormalised keypoints) is
+    /// learnt from those, in the body space.
     Learn(LearnArgs),
     /// Print a library's concepts and its learning report.
     Show(ShowArgs),
 }
 
 #[derive(clap::Args)]
-#[command(after_help = "Examples:\n  pmc concepts learn ../shared/data/repcount_dev -o models/default/concepts.json --start-poses none --groups 1\n  pmc concepts learn ../shared/data/repcount_dev -o lib.json   # stores real start poses: local use only\n  pmc concepts learn ../shared/data/repcount_dev --from aligned -o lib.json")]
+#[command(after_help = "Examples:\n  pmc concepts learn ../shared/data/repcount_dev -o models/default/concepts.json --start-poses none --groups 1\n  pmc concepts learn ../shared/data/repcount_dev ../shared/data/penn_action --model M -o lib.json   # real bodies where Penn Action has them\n  pmc concepts learn ../shared/data/repcount_dev -o lib.json   # stores real start poses: local use only\n  pmc concepts learn ../shared/data/repcount_dev --from aligned -o lib.json")]
 pub struct LearnArgs {
-    pub dataset: PathBuf,
+    /// Labelled datasets: with annotated repetitions (RepCount layout) or with clip labels only
+    /// (Penn Action).
+    #[arg(required = true)]
+    pub datasets: Vec<PathBuf>,
     /// Input format (auto: detected from the path and content).
     #[arg(long, default_value = "auto", value_parser = common::parse_format)]
     pub format: Format,
@@ -77,6 +82,11 @@ pub struct LearnArgs {
     /// Frame rate the dataset's durations are taken to be in (RepCount records none).
     #[arg(long, default_value_t = 30.0)]
     pub fps: f64,
+    /// Learn every concept per-frame normalised, as the description model reads motion (default:
+    /// a concept with occurrences in real bodies is learnt from those, keeping their proportions
+    /// and vertical travel).
+    #[arg(long)]
+    pub normalised_only: bool,
     /// Output library JSON.
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
@@ -118,23 +128,51 @@ pub fn run(a: Args) -> Result<()> {
 }
 
 fn learn(a: LearnArgs) -> Result<()> {
-    let outputs = pmc_io::OutputPlan::new().input(&a.dataset).inputs(a.model.as_deref()).file(&a.output, &["json"]).prepare()?;
-    let ds = common::read(&a.dataset, a.format)?;
+    let outputs = pmc_io::OutputPlan::new().inputs(a.datasets.iter().map(|p| p.as_path())).inputs(a.model.as_deref()).file(&a.output, &["json"]).prepare()?;
+    let mut ds = pmc_motion::Dataset::default();
+    let mut names = Vec::new();
+    let mut clips = 0;
+    for path in &a.datasets {
+        let mut d = common::read(path, a.format)?;
+        // Clips with an action label only (Penn Action) become clip-labelled items.
+        for it in &mut d.items {
+            if let (None, Some(act)) = (&it.labels, &it.sequence.annotation.action) {
+                it.labels = Some(pmc_motion::Labels { exercise: pmc_io::pennaction::concept_name(act).to_string(), ..Default::default() });
+                clips += 1;
+            }
+        }
+        names.push(path.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default());
+        ds.items.extend(d.items);
+    }
     let model = super::describe::load_model(&a.model)?;
     let source = if a.from == "aligned" { OccurrenceSource::Aligned } else { OccurrenceSource::Annotated };
     let fallback = if a.fallback == "medoid" { Fallback::Medoid } else { Fallback::Nearest };
     let align = if a.align == "dtw" { Align::Dtw } else { Align::None };
     let params = LearnParams { similarity_threshold: a.similarity, min_kept: a.min_kept, fallback, align, start_poses: a.start_poses, groups: a.groups as usize };
-    let opts = LearnOptions { source, params, fps: a.fps, extract: model.config.extract_params()?, one_facing: !a.keep_facing };
-    let name = a.dataset.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+    let opts = LearnOptions { source, params, fps: a.fps, extract: model.config.extract_params()?, one_facing: !a.keep_facing, body_space: !a.normalised_only };
+    let name = names.join(" + ");
     let how = match source {
         OccurrenceSource::Aligned => "forced alignment of the transcripts with the description model",
         OccurrenceSource::Annotated => "the annotated repetition spans",
     };
+    let clip_note = if clips > 0 {
+        format!("; {clips} clips labelled with an action only: the repetitions the description model describes as that action")
+    } else {
+        String::new()
+    };
+    let space_note = if a.normalised_only {
+        "every concept per-frame normalised"
+    } else {
+        "a concept with occurrences in real bodies learnt from those in the body space (canonical frame per clip, no per-frame normalisation), others per-frame normalised"
+    };
+    let mut cite = String::from("RepCount-A (TransRAC, Hu et al. CVPR 2022) with pose and annotations from PoseRAC (Yao et al. 2023)");
+    if clips > 0 {
+        cite.push_str("; Penn Action (Zhang, Zhu, Derpanis, ICCV 2013)");
+    }
     let provenance = format!(
-        "learnt from {name} ({} sequences; occurrences from {how}, each span cut into primitives on its own with the \
-         description model's extraction parameters; {}; references: annotated repetitions; F = {}, min_kept = {}, fallback {}, phase alignment {}, start poses stored: {}, groups {}, fps {}). \
-         RepCount-A (TransRAC, Hu et al. CVPR 2022) with pose and annotations from PoseRAC (Yao et al. 2023); research use.",
+        "learnt from {name} ({} sequences; occurrences from {how}{clip_note}, each span cut into primitives on its own with the \
+         description model's extraction parameters; {space_note}; {}; references: annotated repetitions (for concepts only in clips: their own occurrences); F = {}, min_kept = {}, fallback {}, phase alignment {}, start poses stored: {}, groups {}, fps {}). \
+         {cite}; research use.",
         ds.len(),
         if a.keep_facing { "facing kept" } else { "left-facing sequences mirrored" },
         a.similarity,

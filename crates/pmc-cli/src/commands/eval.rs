@@ -26,6 +26,9 @@ pub enum EvalCmd {
     /// Synthesis -> description round trip: random programs synthesised, written as .npy,
     /// described back; exact-transcript and right-concept rates, continuity.
     Roundtrip(super::roundtrip::Args),
+    /// Physical plausibility of synthesised motion against real clips of each concept: limb
+    /// lengths, joint angles, proportions, hip travel, wrists overhead.
+    Plausibility(super::plausibility::Args),
     /// The live describer against the offline one on labelled datasets: agreement of the final
     /// programs, edit distance to the truth, latency of the repetition events, revisions.
     Live(LiveArgs),
@@ -126,6 +129,7 @@ pub fn run(a: Args) -> Result<()> {
         EvalCmd::Synthesis(s) => super::eval_synthesis::run_synthesis(s),
         EvalCmd::TrainClassifier(t) => super::eval_synthesis::run_train(t),
         EvalCmd::Roundtrip(r) => super::roundtrip::run(r),
+        EvalCmd::Plausibility(r) => super::plausibility::run(r),
         EvalCmd::Live(l) => run_live(l),
     }
 }

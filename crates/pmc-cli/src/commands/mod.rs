@@ -20,4 +20,5 @@ pub mod concepts;
 pub mod synthesize;
 pub mod edit;
 pub mod roundtrip;
+pub mod plausibility;
 pub mod serve;

@@ -126,11 +126,17 @@ pub fn read_program(arg: &str, known: &[String]) -> Result<Program> {
 }
 
 /// Renders a sequence with one timeline segment per repetition (coloured by label).
-pub fn render_gif(seq: &Sequence, reps: &[OutRepetition], label: impl Fn(&OutRepetition) -> String, path: &Path) -> Result<()> {
+pub fn render_gif(
+    seq: &Sequence,
+    lib: &pmc_concepts::ConceptLibrary,
+    reps: &[OutRepetition],
+    label: impl Fn(&OutRepetition) -> String,
+    path: &Path,
+) -> Result<()> {
     let spans: Vec<(usize, usize)> = reps.iter().map(|r| (r.start_frame, r.end_frame)).collect();
     let labels: Vec<String> = reps.iter().map(label).collect();
-    // Drawn with each frame's aspect ratio re-estimated (the library's space is per-frame normalised).
-    let shown = pmc_concepts::display::restore_aspect(seq);
+    // Per-frame-normalised concepts are drawn with each frame's aspect ratio re-estimated.
+    let shown = pmc_concepts::display::for_drawing(seq, lib, reps);
     let scene = Scene::new(&shown).with_segments(segments_by_label(&spans, &labels));
     let opts = RenderOptions { width: 360, height: 360, ..RenderOptions::default() };
     let bar = super::progress::bar("gif", seq.num_frames() as u64, "frames");
@@ -171,7 +177,7 @@ pub fn run(a: Args) -> Result<()> {
     let kind = pmc_io::OutputKind::of(&a.output)?;
     pmc_io::write_output_as(&seq, kind, outputs.temp(&a.output)).map_err(|e| anyhow!(outputs.message(e)))?;
     if let Some(g) = &a.gif {
-        render_gif(&seq, &s.repetitions, |r| r.concept.clone(), outputs.temp(g)).map_err(|e| anyhow!(outputs.message(e)))?;
+        render_gif(&seq, &lib, &s.repetitions, |r| r.concept.clone(), outputs.temp(g)).map_err(|e| anyhow!(outputs.message(e)))?;
     }
     outputs.commit()?;
     println!(
