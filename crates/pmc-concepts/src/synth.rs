@@ -169,7 +169,12 @@ const CHAINS: [[(usize, usize); 2]; 4] = [[(1, 3), (3, 5)], [(2, 4), (4, 6)], [(
 
 /// The sequence with, in frames [a, b), every limb of a common-13 body held at its median length
 /// over those frames: outwards along each chain, the child joint is put at that length along the
-/// limb's direction and the rest of the chain moves with it. Other layouts are returned as they are.
+/// limb's direction and the rest of the chain moves with it (less and less as a foreshortened limb
+/// shrinks from 0.7 to 0.3 of that length, and not at all below). The correction is smoothed over
+/// time (a few frames) so that it never jerks a joint, and fades in over the
+/// first frames of the span and out over its last ones (up to 4 each, none on the first and last
+/// frame), so the span still joins its neighbours without a jump. Other layouts are returned as
+/// they are.
 pub fn hold_limb_lengths(seq: &Sequence, a: usize, b: usize) -> Sequence {
     if seq.layout() != pmc_motion::Layout::Common13 || a >= b {
         return seq.clone();
@@ -184,9 +189,10 @@ pub fn hold_limb_lengths(seq: &Sequence, a: usize, b: usize) -> Sequence {
         }
     }
     let j = seq.num_joints();
-    let mut xy = seq.positions().to_vec();
+    // The correction of every joint in every frame of the span ...
+    let mut disp = vec![[0.0f64; 2]; (b - a) * j];
     for t in a..b {
-        let f = &mut xy[t * j..(t + 1) * j];
+        let mut f: Vec<[f64; 2]> = seq.frame(t).to_vec();
         for (c, chain) in CHAINS.iter().enumerate() {
             for (k, &(p, q)) in chain.iter().enumerate() {
                 let (pp, qq) = (f[p], f[q]);
@@ -194,14 +200,53 @@ pub fn hold_limb_lengths(seq: &Sequence, a: usize, b: usize) -> Sequence {
                 if d < 1e-9 {
                     continue;
                 }
+                // A limb foreshortened towards the camera points nowhere in particular: stretching
+                // it would swing the joints below it from frame to frame. So the correction fades
+                // out (smoothly, so that it never switches on or off from one frame to the next)
+                // as the limb shrinks from 0.7 to 0.3 of its held length.
+                let x = ((d / target[c][k] - 0.3) / 0.4).clamp(0.0, 1.0);
+                let fade = x * x * (3.0 - 2.0 * x);
                 let s = target[c][k] / d;
-                let moved = [pp[0] + (qq[0] - pp[0]) * s, pp[1] + (qq[1] - pp[1]) * s];
-                let shift = [moved[0] - qq[0], moved[1] - qq[1]];
+                let shift = [(qq[0] - pp[0]) * (s - 1.0) * fade, (qq[1] - pp[1]) * (s - 1.0) * fade];
                 // The child and everything after it on the chain move together.
                 for &(_, r) in &chain[k..] {
                     f[r] = [f[r][0] + shift[0], f[r][1] + shift[1]];
                 }
             }
+        }
+        for (jj, (h, o)) in f.iter().zip(seq.frame(t)).enumerate() {
+            disp[(t - a) * j + jj] = [h[0] - o[0], h[1] - o[1]];
+        }
+    }
+    // ... smoothed over time (binomial 1-4-6-4-1, twice), so that it changes gradually, and faded
+    // in and out at the span's ends.
+    let n = b - a;
+    for _ in 0..2 {
+        let prev = disp.clone();
+        for t in 0..n {
+            for jj in 0..j {
+                let mut acc = [0.0; 2];
+                let mut wsum = 0.0;
+                for (o, w) in [(-2i64, 1.0), (-1, 4.0), (0, 6.0), (1, 4.0), (2, 1.0)] {
+                    let u = t as i64 + o;
+                    if u >= 0 && (u as usize) < n {
+                        let v = prev[u as usize * j + jj];
+                        acc = [acc[0] + w * v[0], acc[1] + w * v[1]];
+                        wsum += w;
+                    }
+                }
+                disp[t * j + jj] = [acc[0] / wsum, acc[1] / wsum];
+            }
+        }
+    }
+    let ramp = (n / 4).clamp(1, 4) as f64;
+    let mut xy = seq.positions().to_vec();
+    for t in a..b {
+        let w = (((t - a) as f64) / ramp).min(((b - 1 - t) as f64) / ramp).min(1.0);
+        for jj in 0..j {
+            let d = disp[(t - a) * j + jj];
+            let p = &mut xy[t * j + jj];
+            *p = [p[0] + w * d[0], p[1] + w * d[1]];
         }
     }
     seq.map_positions(|t, jj, _| xy[t * j + jj])
@@ -539,13 +584,13 @@ mod tests {
     #[test]
     fn limbs_are_held_at_their_median_length() {
         use pmc_motion::{CoordSpace, Layout};
-        // A body whose left forearm stretches from 50 to 90 units over five frames.
-        let frames: Vec<[f64; 2]> = (0..5)
+        // A body whose left forearm stretches from 50 to 89 units over 40 frames.
+        let frames: Vec<[f64; 2]> = (0..40)
             .flat_map(|t| {
                 let mut f = vec![[256.0, 100.0]; 13];
                 f[1] = [230.0, 150.0];
                 f[3] = [230.0, 200.0];
-                f[5] = [230.0, 250.0 + 10.0 * t as f64];
+                f[5] = [230.0, 250.0 + t as f64];
                 f[2] = [280.0, 150.0];
                 f[4] = [280.0, 200.0];
                 f[6] = [280.0, 250.0];
@@ -556,14 +601,19 @@ mod tests {
             })
             .collect();
         let seq = Sequence::from_positions(Layout::Common13, frames, CoordSpace::Canonical).unwrap();
-        let held = hold_limb_lengths(&seq, 0, 5);
-        for t in 0..5 {
-            // The median forearm (70) everywhere, pointing down as before; the rest unchanged.
+        let held = hold_limb_lengths(&seq, 0, 40);
+        // The first and last frames are kept (the span joins its neighbours); away from the ends
+        // the forearm is the median one (70), pointing down as before; the rest is unchanged.
+        assert_eq!(held.frame(0), seq.frame(0));
+        assert_eq!(held.frame(39), seq.frame(39));
+        for t in 6..34 {
             let (e, w) = (held.get(t, 3), held.get(t, 5));
-            assert!((w[1] - e[1] - 70.0).abs() < 1e-9 && (w[0] - e[0]).abs() < 1e-9);
+            assert!((w[1] - e[1] - 70.0).abs() < 1e-6 && (w[0] - e[0]).abs() < 1e-9, "frame {t}: {:?} {:?}", e, w);
             assert_eq!(held.get(t, 6), seq.get(t, 6));
         }
-        // Frames outside the span and other layouts are untouched.
+        // The 20-unit correction at the start comes in over the ramp's frames, not in one step.
+        assert!(max_frame_step(&held) < 8.0, "{}", max_frame_step(&held));
+        // Frames outside the span and empty spans are untouched.
         assert_eq!(hold_limb_lengths(&seq, 0, 2).get(4, 5), seq.get(4, 5));
         assert_eq!(hold_limb_lengths(&seq, 3, 3).positions(), seq.positions());
     }
