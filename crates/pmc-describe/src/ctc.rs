@@ -165,6 +165,93 @@ pub fn ctc_loss(logits: &[f32], t: usize, v: usize, labels: &[usize]) -> Result<
     Ok((-log_p, grad))
 }
 
+/// The loss `-ln p(target | lattice)` of a transcript whose tokens may stand for runs, and its
+/// gradient with respect to the logits (T x V): token k is one repetition of `labels[k]`, or, where
+/// `runs[k]`, one or more (a clip-labelled piece of a mix, whose count is unknown). The lattice is
+/// the usual extended sequence (blank, l1, blank, l2, ..., blank) with one more edge per run token,
+/// from the blank after it back to it, so every path emits l_k once, or, for a run, any number of
+/// times separated by blanks. With no runs this is [`ctc_loss`]; with one token that is a run,
+/// [`ctc_loss_one_or_more`] (whose closed form that function keeps). Two neighbouring tokens of the
+/// same label where either is a run are refused (the count could not be told apart).
+pub fn ctc_loss_runs(logits: &[f32], t: usize, v: usize, labels: &[usize], runs: &[bool]) -> Result<(f64, Vec<f64>), DescribeError> {
+    if runs.len() != labels.len() {
+        return Err(DescribeError::Input(format!("{} run flags for {} labels", runs.len(), labels.len())));
+    }
+    if labels.windows(2).zip(runs.windows(2)).any(|(l, r)| l[0] == l[1] && (r[0] || r[1])) {
+        return Err(DescribeError::Input("two neighbouring tokens of one label where one is a run".into()));
+    }
+    let (lp, ext) = lattice(logits, t, v, labels)?;
+    let s_n = ext.len();
+    let ninf = f64::NEG_INFINITY;
+    let can_skip = |s: usize| s >= 2 && ext[s] != BLANK && ext[s] != ext[s - 2];
+    // Label position s = 2k + 1 is a run: the blank after it (s + 1) may go back to it.
+    let is_run = |s: usize| s % 2 == 1 && runs[s / 2];
+    let mut alpha = vec![ninf; t * s_n];
+    alpha[0] = lp[ext[0]];
+    if s_n > 1 {
+        alpha[1] = lp[ext[1]];
+    }
+    for r in 1..t {
+        for s in 0..s_n {
+            let mut a = alpha[(r - 1) * s_n + s];
+            if s >= 1 {
+                a = log_add(a, alpha[(r - 1) * s_n + s - 1]);
+            }
+            if can_skip(s) {
+                a = log_add(a, alpha[(r - 1) * s_n + s - 2]);
+            }
+            if is_run(s) && s + 1 < s_n {
+                a = log_add(a, alpha[(r - 1) * s_n + s + 1]);
+            }
+            alpha[r * s_n + s] = if a == ninf { ninf } else { a + lp[r * v + ext[s]] };
+        }
+    }
+    let mut beta = vec![ninf; t * s_n];
+    beta[(t - 1) * s_n + s_n - 1] = lp[(t - 1) * v + ext[s_n - 1]];
+    if s_n > 1 {
+        beta[(t - 1) * s_n + s_n - 2] = lp[(t - 1) * v + ext[s_n - 2]];
+    }
+    for r in (0..t - 1).rev() {
+        for s in 0..s_n {
+            let mut b = beta[(r + 1) * s_n + s];
+            if s + 1 < s_n {
+                b = log_add(b, beta[(r + 1) * s_n + s + 1]);
+            }
+            if s + 2 < s_n && can_skip(s + 2) {
+                b = log_add(b, beta[(r + 1) * s_n + s + 2]);
+            }
+            if s >= 1 && is_run(s - 1) {
+                b = log_add(b, beta[(r + 1) * s_n + s - 1]);
+            }
+            beta[r * s_n + s] = if b == ninf { ninf } else { b + lp[r * v + ext[s]] };
+        }
+    }
+    let mut log_p = alpha[(t - 1) * s_n + s_n - 1];
+    if s_n > 1 {
+        log_p = log_add(log_p, alpha[(t - 1) * s_n + s_n - 2]);
+    }
+    if !log_p.is_finite() {
+        return Err(DescribeError::Infeasible { positions: t, needed: min_positions(labels) });
+    }
+    let mut grad = vec![0.0; t * v];
+    let mut occ = vec![ninf; v];
+    for r in 0..t {
+        occ.iter_mut().for_each(|o| *o = ninf);
+        for s in 0..s_n {
+            let ab = alpha[r * s_n + s] + beta[r * s_n + s];
+            if ab.is_finite() {
+                occ[ext[s]] = log_add(occ[ext[s]], ab - lp[r * v + ext[s]]);
+            }
+        }
+        for k in 0..v {
+            let y = lp[r * v + k].exp();
+            let post = if occ[k] == ninf { 0.0 } else { (occ[k] - log_p).exp() };
+            grad[r * v + k] = y - post;
+        }
+    }
+    Ok((-log_p, grad))
+}
+
 /// The loss `-ln p(c+ | lattice)` of a clip label without a count, "one or more repetitions of
 /// `label`", and its gradient with respect to the logits (T x V).
 ///
@@ -457,6 +544,63 @@ mod tests {
             let (p, _, _) = brute(&z, t, v, labels);
             assert!((loss - (-p.ln())).abs() < 1e-9, "case {i}: {loss} vs {}", -p.ln());
         }
+    }
+
+    #[test]
+    fn runs_match_brute_force() {
+        // A token that is a run stands for any count >= 1 of its label: p is the sum over the
+        // counts of the plain transcripts, each by brute force.
+        let cases: &[(usize, usize, &[usize], &[bool])] = &[
+            (5, 3, &[1], &[true]),
+            (5, 3, &[1, 2], &[true, false]),
+            (6, 3, &[1, 2], &[false, true]),
+            (6, 3, &[2, 1], &[true, true]),
+            (7, 4, &[1, 2, 3], &[false, true, false]),
+            (5, 3, &[1, 1, 2], &[false, false, false]),
+        ];
+        for (i, &(t, v, labels, runs)) in cases.iter().enumerate() {
+            let z = random_logits(t, v, 300 + i as u64);
+            let (loss, grad) = ctc_loss_runs(&z, t, v, labels, runs).unwrap();
+            // Every expansion of the run tokens to counts 1..=t.
+            let mut p = 0.0;
+            let mut counts = vec![1usize; labels.len()];
+            loop {
+                let target: Vec<usize> = labels.iter().zip(&counts).flat_map(|(&l, &n)| std::iter::repeat_n(l, n)).collect();
+                if min_positions(&target) <= t {
+                    p += brute(&z, t, v, &target).0;
+                }
+                // Next combination of the run tokens' counts.
+                let mut k = 0;
+                while k < labels.len() && (!runs[k] || counts[k] == t) {
+                    if runs[k] {
+                        counts[k] = 1;
+                    }
+                    k += 1;
+                }
+                if k == labels.len() {
+                    break;
+                }
+                counts[k] += 1;
+            }
+            assert!((loss - (-p.ln())).abs() < 1e-9, "case {i}: {loss} vs {}", -p.ln());
+            for k in 0..t * v {
+                let h = 1e-3f32;
+                let (mut zp, mut zm) = (z.clone(), z.clone());
+                zp[k] += h;
+                zm[k] -= h;
+                let fd = (ctc_loss_runs(&zp, t, v, labels, runs).unwrap().0 - ctc_loss_runs(&zm, t, v, labels, runs).unwrap().0) / (2.0 * h as f64);
+                assert!((fd - grad[k]).abs() < 1e-3, "case {i}, logit {k}: {fd} vs {}", grad[k]);
+            }
+        }
+        // The special cases agree with their own functions.
+        let z = random_logits(6, 4, 7);
+        let a = ctc_loss_runs(&z, 6, 4, &[3], &[true]).unwrap().0;
+        assert!((a - ctc_loss_one_or_more(&z, 6, 4, 3).unwrap().0).abs() < 1e-9);
+        let b = ctc_loss_runs(&z, 6, 4, &[1, 2], &[false, false]).unwrap().0;
+        assert!((b - ctc_loss(&z, 6, 4, &[1, 2]).unwrap().0).abs() < 1e-12);
+        // Bad input.
+        assert!(ctc_loss_runs(&z, 6, 4, &[1, 2], &[true]).is_err());
+        assert!(ctc_loss_runs(&z, 6, 4, &[1, 1], &[true, false]).is_err());
     }
 
     #[test]
