@@ -35,12 +35,8 @@ pub struct Augment {
     pub max_crop_reps: usize,
     /// Extra frames (at most) before the first / after the last repetition of a crop.
     pub margin: usize,
-    /// Mixes per epoch (of annotated pieces).
+    /// Mixes per epoch.
     pub mixes: usize,
-    /// Further mixes per epoch where there are clip-labelled videos: 2-3 pieces of different
-    /// concepts, at least one a whole clip, whose token stands for one or more repetitions
-    /// ([`crate::ctc::ctc_loss_runs`]), so that clip-only concepts are also seen next to others.
-    pub clip_mixes: usize,
 }
 
 impl Default for Augment {
@@ -52,7 +48,6 @@ impl Default for Augment {
             max_crop_reps: 8,
             margin: 15,
             mixes: 60,
-            clip_mixes: 60,
         }
     }
 }
@@ -141,7 +136,7 @@ pub(crate) struct Item {
     /// Known repetition spans (annotated or pseudo-labelled), in order.
     pub(crate) cycles: Vec<Cycle>,
     /// A clip label without a count: `transcript` is one concept, the target one or more
-    /// repetitions of it; part of the clip mixes only.
+    /// repetitions of it; never part of a mix.
     pub(crate) one_or_more: bool,
     /// The weight of this item's examples in the training loss.
     pub(crate) weight: f64,
@@ -225,42 +220,6 @@ pub(crate) fn epoch_examples(
         }
         if used.len() >= 2 {
             out.push(Example::new(f, label_symbols(&t, concepts)?));
-        }
-    }
-    // Mixes with clips (drawn after the others, so that a training set without clips draws
-    // exactly the same examples).
-    if items.iter().any(|it| it.one_or_more) {
-        for _ in 0..aug.clip_mixes {
-            let parts = if rng.random_bool(0.5) { 2 } else { 3 };
-            let mut order: Vec<usize> = (0..items.len()).collect();
-            order.shuffle(rng);
-            // The first piece is a clip; the others anything of another concept.
-            if let Some(k) = order.iter().position(|&i| items[i].one_or_more) {
-                order.swap(0, k);
-            }
-            let mut used: Vec<&str> = Vec::new();
-            let (mut f, mut t, mut runs, mut w) = (Vec::new(), Vec::new(), Vec::new(), 0.0);
-            for i in order {
-                if used.len() == parts {
-                    break;
-                }
-                let it = &items[i];
-                let first = it.transcript.first().map(String::as_str).unwrap_or("");
-                if used.contains(&first) || it.transcript.iter().any(|x| x != first) {
-                    continue;
-                }
-                if let Some((pf, pt)) = piece(it, cache, aug, 0.2, rng) {
-                    f.extend(pf);
-                    runs.extend(std::iter::repeat_n(it.one_or_more, pt.len()));
-                    t.extend(pt);
-                    w += it.weight;
-                    used.push(first);
-                }
-            }
-            if used.len() >= 2 {
-                let n = used.len() as f64;
-                out.push(Example { weight: w / n, ..Example::with_runs(f, label_symbols(&t, concepts)?, runs) });
-            }
         }
     }
     Ok(out)

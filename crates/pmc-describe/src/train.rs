@@ -18,9 +18,9 @@ use rand_chacha::ChaCha8Rng;
 pub struct Example {
     pub feats: Vec<f32>,
     pub labels: Vec<usize>,
-    /// Per label, whether it stands for one or more repetitions (a clip label without a count,
-    /// [`crate::ctc::ctc_loss_runs`]); empty: every label is one repetition.
-    pub runs: Vec<bool>,
+    /// A clip label without a count: `labels` is one symbol c and the target is "one or more
+    /// repetitions of c" ([`crate::ctc::ctc_loss_one_or_more`]).
+    pub one_or_more: bool,
     /// Weight of the example in the early-stopping loss and NormED (1 unless a source is
     /// balanced against another).
     pub weight: f64,
@@ -29,42 +29,29 @@ pub struct Example {
 impl Example {
     /// An example with a transcript (weight 1).
     pub fn new(feats: Vec<f32>, labels: Vec<usize>) -> Example {
-        Example { feats, labels, runs: Vec::new(), weight: 1.0 }
+        Example { feats, labels, one_or_more: false, weight: 1.0 }
     }
     /// An example with a clip label c: one or more repetitions of c (weight 1).
     pub fn one_or_more(feats: Vec<f32>, label: usize) -> Example {
-        Example { feats, labels: vec![label], runs: vec![true], weight: 1.0 }
-    }
-    /// An example whose labels may stand for runs (`runs[k]`: one or more repetitions of
-    /// `labels[k]`), weight 1.
-    pub fn with_runs(feats: Vec<f32>, labels: Vec<usize>, runs: Vec<bool>) -> Example {
-        let runs = if runs.iter().any(|&r| r) { runs } else { Vec::new() };
-        Example { feats, labels, runs, weight: 1.0 }
+        Example { feats, labels: vec![label], one_or_more: true, weight: 1.0 }
     }
     /// The loss and its gradient for this example's target.
     pub(crate) fn loss(&self, z: &[f32], t: usize, v: usize) -> Result<(f64, Vec<f64>), DescribeError> {
-        match (self.labels.len(), self.runs.as_slice()) {
-            (_, []) => ctc_loss(z, t, v, &self.labels),
-            (1, [true]) => crate::ctc::ctc_loss_one_or_more(z, t, v, self.labels[0]),
-            _ => crate::ctc::ctc_loss_runs(z, t, v, &self.labels, &self.runs),
+        if self.one_or_more {
+            crate::ctc::ctc_loss_one_or_more(z, t, v, self.labels[0])
+        } else {
+            ctc_loss(z, t, v, &self.labels)
         }
     }
-    /// Edit distance of a decoding to the target over the target's length: a run token of c
-    /// counts as c^n with n the decoding's number of c (at least 1).
+    /// Edit distance of a decoding to the target over the target's length: for one or more c,
+    /// the distance to c^n with n the decoding's number of c (at least 1).
     pub(crate) fn normed(&self, decoded: &[usize]) -> f64 {
-        let target: Vec<usize> = if self.runs.is_empty() {
-            self.labels.clone()
+        if self.one_or_more {
+            let n = decoded.iter().filter(|&&x| x == self.labels[0]).count().max(1);
+            crate::metrics::edit_distance(decoded, &vec![self.labels[0]; n]) as f64 / n as f64
         } else {
-            self.labels
-                .iter()
-                .zip(&self.runs)
-                .flat_map(|(&l, &run)| {
-                    let n = if run { decoded.iter().filter(|&&x| x == l).count().max(1) } else { 1 };
-                    std::iter::repeat_n(l, n)
-                })
-                .collect()
-        };
-        crate::metrics::edit_distance(decoded, &target) as f64 / target.len().max(1) as f64
+            crate::metrics::edit_distance(decoded, &self.labels) as f64 / self.labels.len().max(1) as f64
+        }
     }
     pub(crate) fn num_units(&self) -> usize {
         self.feats.len() / crate::features::DIM

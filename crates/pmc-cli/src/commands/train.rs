@@ -55,11 +55,6 @@ pub struct RecipeOpts {
     /// Mixes built from the training videos, per epoch (at most 10,000).
     #[arg(long, default_value_t = 60, value_parser = super::common::at_most::<10_000>)]
     pub mixes: usize,
-    /// Further mixes per epoch when clip-labelled videos (Penn Action) train too: 2-3 pieces of
-    /// different concepts, at least one a whole clip standing for one or more repetitions (at
-    /// most 10,000).
-    #[arg(long, default_value_t = 60, value_parser = super::common::at_most::<10_000>)]
-    pub clip_mixes: usize,
     /// Crops of consecutive repetitions per training video per epoch (at most 1,000).
     #[arg(long, default_value_t = 4, value_parser = super::common::at_most::<1_000>)]
     pub crops: usize,
@@ -196,14 +191,13 @@ pub fn parse_input(s: &str) -> Result<InputKind, String> {
 impl RecipeOpts {
     pub fn params(&self) -> RecipeParams {
         let augment = if self.no_augment {
-            Augment { crops_per_video: 0, mixes: self.mixes, clip_mixes: self.clip_mixes, ..Augment::none() }
+            Augment { crops_per_video: 0, mixes: self.mixes, ..Augment::none() }
         } else {
             Augment {
                 stretches: self.stretches.clone(),
                 mirror: !self.no_mirror,
                 crops_per_video: self.crops,
                 mixes: self.mixes,
-                clip_mixes: self.clip_mixes,
                 ..Augment::default()
             }
         };
