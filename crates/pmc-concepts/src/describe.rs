@@ -220,6 +220,19 @@ pub struct LearnLog {
     pub aligned: usize,
     /// Sequences mirrored to face right.
     pub mirrored: usize,
+    /// Clip occurrences left out for a camera view other than their concept's commonest.
+    pub other_views: usize,
+}
+
+/// A camera view label as one of `side` (left or right: sequences are mirrored to one facing),
+/// `front`, `back`, or `other`.
+fn view_class(v: &str) -> &'static str {
+    match v.to_ascii_lowercase().as_str() {
+        "left" | "right" => "side",
+        "front" => "front",
+        "back" => "back",
+        _ => "other",
+    }
 }
 
 /// Learns a library from a labelled dataset. The annotated repetitions are the references of the
@@ -237,6 +250,8 @@ pub fn learn_with(
         return Err(Error::Learn("occurrences from alignments need a description model".into()));
     }
     let mut log = LearnLog::default();
+    // The camera view of each clip occurrence that has one (left and right as one: mirrored).
+    let mut clip_views: std::collections::HashMap<(String, (usize, usize)), &'static str> = std::collections::HashMap::new();
     // Occurrences per space: [normalised, body].
     let mut annotated: [Vec<Occurrence>; 2] = [Vec::new(), Vec::new()];
     let mut aligned: [Vec<Occurrence>; 2] = [Vec::new(), Vec::new()];
@@ -282,7 +297,11 @@ pub fn learn_with(
                     if sp.is_empty() {
                         log.skipped.push(format!("{name}: not described as {action}"));
                     }
-                    aligned[k].extend(occurrences_in_spans(&prep, &name, &sp, &opts.extract, false));
+                    let occ = occurrences_in_spans(&prep, &name, &sp, &opts.extract, false);
+                    if let Some(v) = it.sequence.annotation.view.as_deref() {
+                        clip_views.extend(occ.iter().map(|o| ((o.source.clone(), o.frames), view_class(v))));
+                    }
+                    aligned[k].extend(occ);
                 }
                 Err(e) => log.skipped.push(format!("{name}: description: {e}")),
             }
@@ -296,6 +315,31 @@ pub fn learn_with(
                 Ok(a) => aligned[k].extend(occurrences_in_spans(&prep, &name, &spans(&a), &opts.extract, false)),
                 Err(e) => log.skipped.push(format!("{name}: alignment: {e}")),
             }
+        }
+    }
+    // A concept's clip occurrences that carry a view keep its commonest one: averaging a golf
+    // swing seen from behind with one seen from the side gives neither.
+    if !clip_views.is_empty() {
+        for set in aligned.iter_mut() {
+            let mut counts: std::collections::BTreeMap<(&str, &str), usize> = std::collections::BTreeMap::new();
+            for o in set.iter() {
+                if let Some(v) = clip_views.get(&(o.source.clone(), o.frames)) {
+                    *counts.entry((o.concept.as_str(), *v)).or_default() += 1;
+                }
+            }
+            let mut best: std::collections::BTreeMap<String, (&str, usize)> = std::collections::BTreeMap::new();
+            for ((c, v), n) in counts {
+                let e = best.entry(c.to_string()).or_insert((v, 0));
+                if n > e.1 {
+                    *e = (v, n);
+                }
+            }
+            let before = set.len();
+            set.retain(|o| match (clip_views.get(&(o.source.clone(), o.frames)), best.get(&o.concept)) {
+                (Some(v), Some((keep, _))) => v == keep,
+                _ => true,
+            });
+            log.other_views += before - set.len();
         }
     }
     log.annotated = annotated.iter().map(Vec::len).sum();

@@ -190,8 +190,9 @@ fn learn(a: LearnArgs) -> Result<()> {
     for s in &log.skipped {
         eprintln!("skipped {s}");
     }
+    let views = if log.other_views > 0 { format!(" ({} more in other camera views left out)", log.other_views) } else { String::new() };
     println!(
-        "{} sequences ({} mirrored): {} annotated occurrences, {} aligned occurrences",
+        "{} sequences ({} mirrored): {} annotated occurrences, {} aligned occurrences{views}",
         log.sequences, log.mirrored, log.annotated, log.aligned
     );
     print!("{}", lib.report_table());
