@@ -81,3 +81,32 @@ fn describe_gives_one_program_per_clip_and_training_needs_annotated_repetitions(
     }
     let _ = std::fs::remove_dir_all(&tmp);
 }
+
+#[test]
+fn plausibility_compares_synthesis_with_real_clips() {
+    // Keypoints without action labels (the bundled sample) have nothing to compare with.
+    let sample = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../samples/sports2d/reference_keypoints_mediapipe_box_person.json");
+    let (ok, _, err) = pmc(&["eval", "plausibility", sample.to_str().unwrap()]);
+    assert!(!ok && err.contains("no clips with an action label"), "{err}");
+    let Some(d) = penn() else { return };
+    let (ok, _, err) = pmc(&["eval", "plausibility", d.to_str().unwrap(), "--runs", "0"]);
+    assert!(!ok && err.contains("--runs"), "{err}");
+    // The bundled library's six concepts that Penn Action has, two runs each.
+    let (ok, out, err) = pmc(&["eval", "plausibility", d.to_str().unwrap(), "--runs", "2", "--json"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let rows = v.as_array().unwrap();
+    let names: Vec<&str> = rows.iter().map(|r| r["concept"].as_str().unwrap()).collect();
+    assert_eq!(names, ["bench_pressing", "jump_jack", "pull_up", "push_up", "situp", "squat"]);
+    let squat = &rows[5];
+    assert_eq!(squat["space"], "normalised");
+    assert_eq!(squat["reference"]["clips"], 114);
+    assert_eq!(squat["runs"], 2);
+    // Real squats drop the hips by a fifth to a half of the body's height.
+    let real = &squat["reference"]["hip_travel"];
+    assert!(real[0].as_f64().unwrap() > 0.15 && real[1].as_f64().unwrap() < 0.55, "{real}");
+    for r in rows {
+        let l = r["limbs_ok"].as_f64().unwrap();
+        assert!((0.0..=8.0).contains(&l), "{r}");
+    }
+}
