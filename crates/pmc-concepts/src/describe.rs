@@ -226,7 +226,7 @@ pub struct LearnLog {
 
 /// A camera view label as one of `side` (left or right: sequences are mirrored to one facing),
 /// `front`, `back`, or `other`.
-fn view_class(v: &str) -> &'static str {
+pub fn view_class(v: &str) -> &'static str {
     match v.to_ascii_lowercase().as_str() {
         "left" | "right" => "side",
         "front" => "front",
@@ -252,6 +252,8 @@ pub fn learn_with(
     let mut log = LearnLog::default();
     // The camera view of each clip occurrence that has one (left and right as one: mirrored).
     let mut clip_views: std::collections::HashMap<(String, (usize, usize)), &'static str> = std::collections::HashMap::new();
+    // The view each concept's clip occurrences keep.
+    let mut kept_view: std::collections::BTreeMap<String, &'static str> = std::collections::BTreeMap::new();
     // Occurrences per space: [normalised, body].
     let mut annotated: [Vec<Occurrence>; 2] = [Vec::new(), Vec::new()];
     let mut aligned: [Vec<Occurrence>; 2] = [Vec::new(), Vec::new()];
@@ -327,7 +329,7 @@ pub fn learn_with(
                     *counts.entry((o.concept.as_str(), *v)).or_default() += 1;
                 }
             }
-            let mut best: std::collections::BTreeMap<String, (&str, usize)> = std::collections::BTreeMap::new();
+            let mut best: std::collections::BTreeMap<String, (&'static str, usize)> = std::collections::BTreeMap::new();
             for ((c, v), n) in counts {
                 let e = best.entry(c.to_string()).or_insert((v, 0));
                 if n > e.1 {
@@ -340,6 +342,7 @@ pub fn learn_with(
                 _ => true,
             });
             log.other_views += before - set.len();
+            kept_view.extend(best.into_iter().map(|(c, (v, _))| (c, v)));
         }
     }
     log.annotated = annotated.iter().map(Vec::len).sum();
@@ -375,7 +378,10 @@ pub fn learn_with(
         }
         let mut lib = ConceptLibrary::learn(&occ, refs, pmc_describe::features::LAYOUT, opts.fps, &opts.params, provenance)?;
         if k == 1 {
-            lib.concepts.iter_mut().for_each(|c| c.space = crate::ConceptSpace::Body);
+            for c in &mut lib.concepts {
+                c.space = crate::ConceptSpace::Body;
+                c.view = kept_view.get(&c.name).map(|v| v.to_string());
+            }
         }
         parts.push(lib);
     }

@@ -138,6 +138,10 @@ pub struct ConceptModel {
     /// The coordinate space its occurrences came in (files without it: normalised).
     #[serde(default)]
     pub space: ConceptSpace,
+    /// The camera view its occurrences were kept from, where the data labels views (`side`,
+    /// `front`, `back`; [`crate::describe::view_class`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub view: Option<String>,
 }
 
 /// The coordinate space a concept was learnt in. Both are the canonical 512 frame with the body
@@ -191,6 +195,7 @@ impl ConceptModel {
             report: self.report.clone(),
             modes: Vec::new(),
             space: self.space,
+            view: self.view.clone(),
         }))
     }
 
@@ -771,6 +776,7 @@ impl ConceptLibrary {
                 report: rep,
                 modes,
                 space: ConceptSpace::Normalised,
+                view: None,
             };
             let occ_ext = kept.iter().map(|o| extent(&o.primitives)).sum::<f64>() / kept.len() as f64;
             model.report.amplitude_ratio = (occ_ext > 1e-9).then(|| extent(&mean_repetition(&model)) / occ_ext);

@@ -633,6 +633,7 @@ mod tests {
                 ConceptMode { occurrences: 3, start_pose: g(vec![50.0, 0.0]), start_poses: Vec::new(), primitives: vec![g(vec![0.0; 7])] },
             ],
             space: Default::default(),
+            view: None,
         };
         assert_eq!(nearest_real_pose(&c, &[[80.0, 0.0]]).unwrap(), (vec![[100.0, 0.0]], 1));
         assert_eq!(nearest_real_pose(&c, &[[7.0, 0.0]]).unwrap(), (vec![[10.0, 0.0]], 0));

@@ -247,6 +247,8 @@ pub struct ConceptResult {
     pub concept: String,
     /// The library's space for it (`normalised` or `body`).
     pub space: String,
+    /// The view class of the real clips it was judged against (`None`: every view).
+    pub view: Option<String>,
     pub reference: Reference,
     pub runs: usize,
     /// Mean over runs of the limbs within the real 90th percentile of length variation (of 8).
@@ -265,16 +267,34 @@ pub struct ConceptResult {
     pub real_wrists_up_clips: f64,
 }
 
+/// A real clip: its concept, its camera view class where known (`side`, `front`, `back`), and
+/// the sequence (common-13, body space).
+pub type RealClip = (String, Option<String>, Sequence);
+
+/// Real clips a concept's motion is judged against: those of its view where the library learnt
+/// it from one view and at least 5 real clips have it, else all of the concept's.
+fn reference_clips<'a>(c: &pmc_concepts::ConceptModel, real: &'a [RealClip]) -> (Vec<&'a Sequence>, Option<String>) {
+    let all: Vec<&RealClip> = real.iter().filter(|(n, _, _)| n == &c.name).collect();
+    if let Some(v) = &c.view {
+        let same: Vec<&Sequence> = all.iter().filter(|(_, w, _)| w.as_ref() == Some(v)).map(|x| &x.2).collect();
+        if same.len() >= 5 {
+            return (same, Some(v.clone()));
+        }
+    }
+    (all.into_iter().map(|x| &x.2).collect(), None)
+}
+
 /// Synthesises `concept x count` `runs` times for every concept of `lib` that `real` has clips of
-/// (common-13 sequences in the body space, labelled with concept names) and judges each against
-/// the real clips. Concepts without real clips are left out.
-pub fn evaluate(lib: &pmc_concepts::ConceptLibrary, real: &[(String, Sequence)], o: &Options) -> Result<Vec<ConceptResult>> {
+/// and judges each against the real clips of its view ([`reference_clips`]). Concepts without
+/// real clips are left out.
+pub fn evaluate(lib: &pmc_concepts::ConceptLibrary, real: &[RealClip], o: &Options) -> Result<Vec<ConceptResult>> {
     if o.runs == 0 || o.count == 0 {
         return Err(Error::Input("runs and count must be at least 1".into()));
     }
     let mut out = Vec::new();
     for c in &lib.concepts {
-        let clips: Vec<ClipMeasures> = real.iter().filter(|(n, _)| n == &c.name).filter_map(|(_, s)| measure(s).ok()).collect();
+        let (seqs, view) = reference_clips(c, real);
+        let clips: Vec<ClipMeasures> = seqs.into_iter().filter_map(|s| measure(s).ok()).collect();
         if clips.is_empty() {
             continue;
         }
@@ -305,6 +325,7 @@ pub fn evaluate(lib: &pmc_concepts::ConceptLibrary, real: &[(String, Sequence)],
         out.push(ConceptResult {
             concept: c.name.clone(),
             space: c.space.to_string(),
+            view,
             runs: o.runs,
             limbs_ok: limbs / n,
             angles_inside: angles / n,

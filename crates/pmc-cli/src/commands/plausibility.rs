@@ -45,7 +45,10 @@ pub fn run(a: Args) -> Result<()> {
             continue;
         }
         match pmc_concepts::describe::prepare_body(&it.sequence) {
-            Ok(s) => real.push((pmc_io::pennaction::concept_name(act).to_string(), s)),
+            Ok(s) => {
+                let view = it.sequence.annotation.view.as_deref().map(|v| pmc_concepts::describe::view_class(v).to_string());
+                real.push((pmc_io::pennaction::concept_name(act).to_string(), view, s))
+            }
             Err(e) => eprintln!("pmc: skipping {}: {e}", it.sequence.source.name),
         }
     }
@@ -75,15 +78,15 @@ pub fn run(a: Args) -> Result<()> {
         a.real.display()
     );
     println!(
-        "{:<16} {:>10} {:>5}  {:>9} {:>7}  {:>16} {:>11}  {:>20} {:>11}  {:>9} {:>5}",
+        "{:<16} {:>10} {:>10}  {:>9} {:>7}  {:>16} {:>11}  {:>20} {:>11}  {:>9} {:>5}",
         "concept", "space", "real", "limbs ok", "angles", "sh/torso (ok)", "real p5-p95", "hip travel (p10-p90)", "real p10-90", "wrists up", "real"
     );
     for r in &res {
         println!(
-            "{:<16} {:>10} {:>5}  {:>7.2}/8 {:>7.3}  {:>9.2} ({:>4.2}) {:>6.2}-{:.2}  {:>7.2} ({:.2}-{:.2}) {:>6.2}-{:.2}  {:>9.2} {:>5.2}",
+            "{:<16} {:>10} {:>10}  {:>7.2}/8 {:>7.3}  {:>9.2} ({:>4.2}) {:>6.2}-{:.2}  {:>7.2} ({:.2}-{:.2}) {:>6.2}-{:.2}  {:>9.2} {:>5.2}",
             r.concept,
             r.space,
-            r.reference.clips,
+            format!("{} {}", r.reference.clips, r.view.as_deref().unwrap_or("all")),
             r.limbs_ok,
             r.angles_inside,
             r.shoulder_torso,
@@ -100,7 +103,7 @@ pub fn run(a: Args) -> Result<()> {
         );
     }
     println!(
-        "limbs ok: limbs whose length varies (coefficient of variation) no more than the real clips' 90th percentile; angles: share of \
+        "real: the clips compared with (those of the concept's view where it was learnt from one); limbs ok: limbs whose length varies (coefficient of variation) no more than the real clips' 90th percentile; angles: share of \
          frames x 8 joint angles inside the real 1st-99th percentiles; sh/torso: mean shoulder width / torso length (share of runs \
          inside the real 5th-95th percentiles); hip travel: vertical travel of the mid-hip over the head-to-ankle distance; wrists up: share of \
          synthesised repetitions with both wrists above the head in some frame (real: share of clips with both up in a fifth of the frames)"
