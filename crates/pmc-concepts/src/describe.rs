@@ -15,10 +15,14 @@ pub fn prepare(seq: &Sequence) -> Result<Sequence> {
     Ok(pmc_describe::features::prepare(seq)?)
 }
 
-/// The body-space preparation (common-13 layout, missing joints interpolated, canonical frame; no
-/// per-frame normalisation): keypoints in pixels keep their proportions, aspect ratio and vertical
-/// travel ([`crate::ConceptSpace::Body`]). A per-frame-normalised source comes out as
-/// [`prepare`] gives it.
+/// The body-space preparation: common-13 layout, missing joints interpolated, then one similarity
+/// transform for the whole clip (no per-frame normalisation), so proportions, aspect ratio and
+/// vertical travel are kept ([`crate::ConceptSpace::Body`]). The clip is scaled so that its
+/// skeletal height, the median over frames of nose to mid-shoulder + mid-shoulder to mid-hip +
+/// thigh + shank (each side's mean), is 400 canonical units (the canonical frame's body height),
+/// whatever the pose: a lying push-up is as tall as a standing squat, where a vertical extent
+/// would blow it up; and the median over frames of its bounding-box centre goes to (256, 256). A
+/// per-frame-normalised source comes out as [`prepare`] gives it.
 pub fn prepare_body(seq: &Sequence) -> Result<Sequence> {
     if seq.is_empty() {
         return Err(Error::Learn("empty sequence (no frames)".into()));
@@ -28,8 +32,34 @@ pub fn prepare_body(seq: &Sequence) -> Result<Sequence> {
     if s.space == pmc_motion::CoordSpace::UnitPerFrame {
         return prepare(seq);
     }
-    let (s, _) = pmc_motion::preprocess::to_canonical(&s).map_err(|e| Error::Learn(e.to_string()))?;
-    Ok(s)
+    let d = |a: [f64; 2], b: [f64; 2]| ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+    let mid = |a: [f64; 2], b: [f64; 2]| [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])];
+    let mut heights = Vec::with_capacity(s.num_frames());
+    let (mut cx, mut cy) = (Vec::new(), Vec::new());
+    for t in 0..s.num_frames() {
+        let f = s.frame(t);
+        let (sh, hp) = (mid(f[1], f[2]), mid(f[7], f[8]));
+        let legs = 0.5 * (d(f[7], f[9]) + d(f[9], f[11]) + d(f[8], f[10]) + d(f[10], f[12]));
+        heights.push(d(f[0], sh) + d(sh, hp) + legs);
+        let xs = f.iter().map(|p| p[0]);
+        let ys = f.iter().map(|p| p[1]);
+        cx.push(0.5 * (xs.clone().fold(f64::MAX, f64::min) + xs.fold(f64::MIN, f64::max)));
+        cy.push(0.5 * (ys.clone().fold(f64::MAX, f64::min) + ys.fold(f64::MIN, f64::max)));
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(|a, b| a.total_cmp(b));
+        v[v.len() / 2]
+    };
+    let h = median(&mut heights);
+    if !(h.is_finite() && h > 1e-9) {
+        return Err(Error::Learn(format!("{}: no measurable body height (joints coincide)", seq.source.name)));
+    }
+    let scale = pmc_motion::preprocess::BODY_HEIGHT / h;
+    let (mx, my) = (median(&mut cx), median(&mut cy));
+    let half = pmc_motion::preprocess::CANVAS / 2.0;
+    let mut out = s.map_positions(|_, _, p| [half + (p[0] - mx) * scale, half + (p[1] - my) * scale]);
+    out.space = pmc_motion::CoordSpace::Canonical;
+    Ok(out)
 }
 
 /// Whether a sequence comes with real body proportions: keypoints in pixels or in world units

@@ -184,7 +184,8 @@ struct Clip {
     view: String,
     width: u32,
     height: u32,
-    /// Frame-major positions (NaN where Penn has the point at exactly (0, 0)).
+    /// Frame-major positions (NaN where Penn left the point unannotated, [`unannotated`], unless
+    /// its twin fills it, [`fill_from_twins`]).
     xy: Vec<[f64; 2]>,
     conf: Vec<f32>,
 }
@@ -260,8 +261,7 @@ fn parse(bytes: &[u8]) -> Msg<Clip> {
                     ));
                 }
             }
-            if px == 0.0 && py == 0.0 {
-                // Penn's stand-in for an unannotated point (one whole frame in the training split).
+            if unannotated(px, py, v) {
                 xy.push([f64::NAN; 2]);
                 conf.push(0.0);
             } else {
@@ -270,7 +270,54 @@ fn parse(bytes: &[u8]) -> Msg<Clip> {
             }
         }
     }
+    fill_from_twins(&mut xy, &mut conf, nframes);
     Ok(Clip { action, view, width, height, xy, conf })
+}
+
+/// Penn's stand-ins for a point nobody annotated: exactly (0, 0) (all 13 points of one frame in
+/// the training split), and an invisible point at (s, s) with s at most 2 px (0.67, 0.75, 1.5:
+/// the origin after some rescaling; 89,869 of the training split's 1,138,059 points, in 372 of
+/// its 1,258 clips, nearly all the far side of side views of the exercises). Kept, such a point
+/// puts a joint in the image's corner, which per-frame normalisation then stretches the body to.
+fn unannotated(px: f64, py: f64, visibility: f64) -> bool {
+    (px == 0.0 && py == 0.0) || (visibility == 0.0 && px == py && px.abs() <= 2.0)
+}
+
+/// A joint unannotated in every frame of the clip (the far shoulder, hip or ankle of a side view)
+/// takes its left-right twin's positions, with confidence 0: in a side view the hidden joint is
+/// about behind the visible one, and every preparation needs all 13 joints somewhere. Where the
+/// twin is never annotated either (both ankles of clip 0345, the head of 0347; clip 1920 has only
+/// elbows, wrists and one knee), the joint takes the positions of a neighbour along the limbs.
+fn fill_from_twins(xy: &mut [[f64; 2]], conf: &mut [f32], nframes: usize) {
+    let never = |xy: &[[f64; 2]], j: usize| (0..nframes).all(|t| xy[t * JOINTS + j][0].is_nan());
+    let mut copy = |xy: &mut [[f64; 2]], j: usize, from: usize| {
+        for t in 0..nframes {
+            xy[t * JOINTS + j] = xy[t * JOINTS + from];
+            conf[t * JOINTS + j] = 0.0;
+        }
+    };
+    let twins = Layout::Penn13.mirror_twins();
+    let missing: Vec<bool> = (0..JOINTS).map(|j| never(xy, j)).collect();
+    for (j, &tw) in twins.iter().enumerate() {
+        if missing[j] && !missing[tw] {
+            copy(xy, j, tw);
+        }
+    }
+    // Then along the skeleton's limbs, until nothing changes: a joint still never seen takes a
+    // neighbour's positions (its first neighbour that has any, in the layout's limb order).
+    let limbs = Layout::Penn13.limbs();
+    let mut changed = true;
+    while changed {
+        changed = false;
+        for &(a, b) in limbs {
+            for (j, from) in [(a, b), (b, a)] {
+                if never(xy, j) && !never(xy, from) {
+                    copy(xy, j, from);
+                    changed = true;
+                }
+            }
+        }
+    }
 }
 
 /// A char variable as one line of text: a 1 x N (or empty) char array, non-empty after trimming,

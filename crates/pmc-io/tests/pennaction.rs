@@ -387,9 +387,23 @@ fn all_real_files_read_and_agree_with_the_index() {
         assert_eq!((s.layout(), s.space, s.fps), (Layout::Penn13, CoordSpace::Pixels, Some(30.0)));
         assert!(item.labels.is_none());
     }
-    // Only clip 2173's last frame is all (0, 0) in the training split: 13 missing points.
+    // Unannotated points ((0, 0), or invisible at (s, s) with s <= 2 px) are missing, except where
+    // a joint is unannotated in every frame of its clip and takes a twin's or a neighbour's
+    // positions: 342 points stay missing (clip 2173's last frame, all 13, and gaps in time that
+    // interpolation fills), and every clip has every joint somewhere, so every clip prepares.
     let missing: usize = ds.items.iter().map(|i| i.sequence.missing_count()).sum();
-    assert_eq!(missing, 13);
+    assert_eq!(missing, 342);
+    for it in &ds.items {
+        let s = &it.sequence;
+        for (p, c) in s.positions().iter().zip(s.confidences()) {
+            assert!(!(*c == 0.0 && p[0] == p[1] && p[0].abs() <= 2.0), "{}: a stand-in point {p:?} kept", s.source.name);
+        }
+        let c13 = s.to_layout(Layout::Common13).unwrap();
+        assert!(pmc_motion::preprocess::interpolate_missing(&c13).is_ok(), "{}", s.source.name);
+    }
+    // Clip 1920 has only elbows, wrists and one knee: the rest is filled, with confidence 0.
+    let c = ds.items.iter().find(|i| i.sequence.source.name == "1920").unwrap();
+    assert!(c.sequence.frame_conf(0)[0] == 0.0 && c.sequence.frame_conf(0)[3] == 1.0);
     // The labels folder alone reads the same clips (no index there).
     let labels = pmc_io::read_input(&root.join("labels"), Format::Auto).unwrap();
     assert_eq!(labels.len(), ds.len());
