@@ -280,8 +280,8 @@ pub fn learn_with(
         return Err(Error::Learn("occurrences from alignments need a description model".into()));
     }
     let mut log = LearnLog::default();
-    // The camera view of each clip occurrence that has one (left and right as one: mirrored).
-    let mut clip_views: std::collections::HashMap<(String, (usize, usize)), &'static str> = std::collections::HashMap::new();
+    // The camera view of each clip that has one, by its name (left and right as one: mirrored).
+    let mut clip_views: std::collections::HashMap<String, &'static str> = std::collections::HashMap::new();
     // The view each concept's clip occurrences keep.
     let mut kept_view: std::collections::BTreeMap<String, &'static str> = std::collections::BTreeMap::new();
     // Occurrences per space: [normalised, body].
@@ -329,11 +329,10 @@ pub fn learn_with(
                     if sp.is_empty() {
                         log.skipped.push(format!("{name}: not described as {action}"));
                     }
-                    let occ = occurrences_in_spans(&prep, &name, &sp, &opts.extract, false);
                     if let Some(v) = it.sequence.annotation.view.as_deref() {
-                        clip_views.extend(occ.iter().map(|o| ((o.source.clone(), o.frames), view_class(v))));
+                        clip_views.insert(name.clone(), view_class(v));
                     }
-                    aligned[k].extend(occ);
+                    aligned[k].extend(occurrences_in_spans(&prep, &name, &sp, &opts.extract, false));
                 }
                 Err(e) => log.skipped.push(format!("{name}: description: {e}")),
             }
@@ -355,7 +354,7 @@ pub fn learn_with(
         for set in aligned.iter_mut() {
             let mut counts: std::collections::BTreeMap<(&str, &str), usize> = std::collections::BTreeMap::new();
             for o in set.iter() {
-                if let Some(v) = clip_views.get(&(o.source.clone(), o.frames)) {
+                if let Some(v) = clip_views.get(&o.source) {
                     *counts.entry((o.concept.as_str(), *v)).or_default() += 1;
                 }
             }
@@ -367,7 +366,7 @@ pub fn learn_with(
                 }
             }
             let before = set.len();
-            set.retain(|o| match (clip_views.get(&(o.source.clone(), o.frames)), best.get(&o.concept)) {
+            set.retain(|o| match (clip_views.get(&o.source), best.get(&o.concept)) {
                 (Some(v), Some((keep, _))) => v == keep,
                 _ => true,
             });

@@ -63,6 +63,11 @@ fn mid(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
     [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])]
 }
 
+/// Whether both wrists of a common-13 frame are above the head (the nose; y grows downwards).
+fn wrists_up(f: &[[f64; 2]]) -> bool {
+    f[5][1] < f[0][1] && f[6][1] < f[0][1]
+}
+
 /// A value's percentile (nearest rank) of the finite values of a slice; NaN where there are none.
 pub fn percentile(v: &[f64], q: f64) -> f64 {
     let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
@@ -142,9 +147,7 @@ pub fn measure(seq: &Sequence) -> Result<ClipMeasures> {
             let a = if ankles.len() == 2 { mid(ankles[0], ankles[1]) } else { ankles[0] };
             heights.push(dist(f[0], a));
         }
-        if f[5][1] < f[0][1] && f[6][1] < f[0][1] {
-            up += 1;
-        }
+        up += usize::from(wrists_up(f));
     }
     // NaN where no frame shows the joints a value needs.
     // A body under 1 canonical unit tall (joints stacked by an annotation) gives no travel either.
@@ -314,10 +317,7 @@ pub fn evaluate(lib: &pmc_concepts::ConceptLibrary, real: &[RealClip], o: &Optio
             travel.push(v.hip_travel);
             for rep in &s.repetitions {
                 reps += 1;
-                let up = (rep.start_frame..rep.end_frame.min(seq.num_frames())).any(|t| {
-                    let f = seq.frame(t);
-                    f[5][1] < f[0][1] && f[6][1] < f[0][1]
-                });
+                let up = (rep.start_frame..rep.end_frame.min(seq.num_frames())).any(|t| wrists_up(seq.frame(t)));
                 reps_up += usize::from(up);
             }
         }

@@ -7,6 +7,7 @@ use axum::extract::{Path, Query, State};
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
+use pmc_concepts::ConceptLibrary;
 use pmc_describe::{Describer, LiveDescriber, LiveEvent, LiveParams};
 use pmc_motion::{CoordSpace, Layout, Sequence};
 use serde::Deserialize;
@@ -76,11 +77,17 @@ pub struct Store {
 }
 
 impl Store {
-    /// Keeps a motion for download; returns its id. A synthesised or edited motion lives in the
-    /// per-frame-normalised space of the library: it is drawn with each frame's aspect ratio
-    /// re-estimated, as `pmc synthesize --gif` draws it.
+    /// Keeps a motion for download; returns its id. A canonical-space input (a file `pmc
+    /// synthesize` wrote) is drawn with each frame's aspect ratio re-estimated.
     pub fn add_motion(&self, seq: Sequence) -> String {
         let drawn = if seq.space == CoordSpace::Canonical { pmc_concepts::display::restore_aspect(&seq) } else { seq.clone() };
+        self.add_drawn(seq, drawn)
+    }
+
+    /// Keeps a synthesised or edited motion for download; returns its id. It is drawn as `pmc
+    /// synthesize --gif` draws it ([`pmc_concepts::display::for_drawing`]).
+    pub fn add_synthesised(&self, seq: Sequence, lib: &ConceptLibrary, reps: &[pmc_concepts::synth::OutRepetition]) -> String {
+        let drawn = pmc_concepts::display::for_drawing(&seq, lib, reps);
         self.add_drawn(seq, drawn)
     }
 
@@ -184,8 +191,9 @@ pub async fn edit(State(app): State<Arc<App>>, body: Result<Json<EditBody>, axum
             return Err(ApiError::bad(format!("the edited program has {total} repetitions; at most {MAX_REPETITIONS} here")));
         }
         let opts = pmc_concepts::SynthOptions { seed: b.seed, ..ed.options(lib) };
-        let seq = ed.render(lib, &opts).and_then(|e| e.sequence()).map_err(|e| ApiError::bad(e.to_string()))?;
-        let id = app.store.add_motion(seq);
+        let out = ed.render(lib, &opts).map_err(|e| ApiError::bad(e.to_string()))?;
+        let seq = out.sequence().map_err(|e| ApiError::bad(e.to_string()))?;
+        let id = app.store.add_synthesised(seq, lib, &out.synthesis.repetitions);
         let mut v = motion_json(&id, &app.store.drawn(&id).ok_or_else(|| ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, "the motion was dropped"))?);
         v["old_program"] = json!(old);
         v["program"] = json!(ed.program().to_string());
@@ -217,7 +225,7 @@ pub async fn synthesize(State(app): State<Arc<App>>, body: Result<Json<SynthBody
         seq.source.name = program.to_string();
         let d = Describer::new(app.cfg.model).describe(&seq).map_err(|e| ApiError::bad(e.to_string()))?;
         let fps = seq.fps;
-        let id = app.store.add_motion(seq);
+        let id = app.store.add_synthesised(seq, lib, &s.repetitions);
         let mut v = motion_json(&id, &app.store.drawn(&id).ok_or_else(|| ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, "the motion was dropped"))?);
         v["program"] = json!(program.to_string());
         v["described"] = json!(d.program_text(fps));

@@ -148,9 +148,10 @@ pub fn run(a: Args) -> Result<()> {
         a.output.display()
     );
     if let Some(g) = &a.gif {
-        // Both drawn with each frame's aspect ratio re-estimated (per-frame normalised space).
+        // The input's reconstruction lives in the per-frame-normalised space: drawn with each
+        // frame's aspect ratio re-estimated; the edit as `pmc synthesize --gif` draws synthesis.
         let before = pmc_concepts::display::restore_aspect(&ed.before()?);
-        let after = pmc_concepts::display::restore_aspect(&after);
+        let after = pmc_concepts::display::for_drawing(&after, &lib, &out.synthesis.repetitions);
         let t = before.num_frames().max(after.num_frames());
         // No layout holds two people, so the edited one (shifted right) is drawn as the overlay.
         let both = (pad(&before, t, 0.0)?, pad(&after, t, 560.0)?);
