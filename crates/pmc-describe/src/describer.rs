@@ -203,6 +203,7 @@ impl<'m> Describer<'m> {
         let k = if all.len() == 1 { 0 } else { medoid(&all.iter().map(|d| d.tokens()).collect::<Vec<_>>()) };
         let d = all.swap_remove(k);
         match (self.classify, self.model.classifier()) {
+            (true, Some(c)) if d.program.is_empty() => name_whole(self.model, c, prep, units, &logits, d),
             (true, Some(c)) => name_blocks(self.model, c, prep, units, &logits, d),
             _ => Ok(d),
         }
@@ -354,25 +355,7 @@ fn name_blocks(
         return Ok(d);
     }
     let n_c = model.config.concepts.len();
-    // Posteriors (T x V) summed over the members.
-    let mut post: Vec<f64> = Vec::new();
-    let mut t_n = 0;
-    for (z, t, v) in logits {
-        let (t, v) = (*t, *v);
-        if post.is_empty() {
-            post = vec![0.0; t * v];
-            t_n = t;
-        }
-        for r in 0..t {
-            let row = &z[r * v..(r + 1) * v];
-            let mx = row.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b)) as f64;
-            let e: Vec<f64> = row.iter().map(|&x| (x as f64 - mx).exp()).collect();
-            let sum: f64 = e.iter().sum();
-            for k in 0..v {
-                post[r * v + k] += e[k] / sum;
-            }
-        }
-    }
+    let (post, t_n) = summed_posteriors(logits);
     let v = n_c + 1;
     let t_frames = prep.num_frames();
     let cuts: Vec<usize> = std::iter::once(0)
@@ -417,6 +400,74 @@ fn name_blocks(
             }
             _ => program.push(b),
         }
+    }
+    Ok(Description { program, ..d })
+}
+
+/// Posteriors (row-major T x V) of the members' logits, summed over the members; and T.
+fn summed_posteriors(logits: &[(Vec<f32>, usize, usize)]) -> (Vec<f64>, usize) {
+    let mut post: Vec<f64> = Vec::new();
+    let mut t_n = 0;
+    for (z, t, v) in logits {
+        let (t, v) = (*t, *v);
+        if post.is_empty() {
+            post = vec![0.0; t * v];
+            t_n = t;
+        }
+        for r in 0..t {
+            let row = &z[r * v..(r + 1) * v];
+            let mx = row.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b)) as f64;
+            let e: Vec<f64> = row.iter().map(|&x| (x as f64 - mx).exp()).collect();
+            let sum: f64 = e.iter().sum();
+            for k in 0..v {
+                post[r * v + k] += e[k] / sum;
+            }
+        }
+    }
+    (post, t_n)
+}
+
+/// The smallest score (mean of the network's and the span classifier's probability) at which a
+/// moving sequence the network read no repetition in is named: the concept is then more likely
+/// than all the others together.
+pub const MIN_WHOLE_SCORE: f64 = 0.5;
+
+/// A moving sequence (it passed the still / non-body gate) in which neither the network nor
+/// the count refinement found a repetition: often one short action (a golf swing, a pitch) that
+/// the network, trained mostly on runs of repetitions, leaves blank. It is named as a whole by
+/// the mean of the network's non-blank posteriors over all its positions (normalised) and the
+/// span classifier's reading of the whole sequence; when that concept's score is at least
+/// [`MIN_WHOLE_SCORE`], the program is one repetition of it, placed by forced alignment with
+/// the first member, its score that mean. Otherwise the program stays empty.
+fn name_whole(
+    model: &Model,
+    cls: &crate::classify::SpanClassifier,
+    prep: &Sequence,
+    units: &[Unit],
+    logits: &[(Vec<f32>, usize, usize)],
+    d: Description,
+) -> Result<Description, DescribeError> {
+    let n_c = model.config.concepts.len();
+    let (post, t_n) = summed_posteriors(logits);
+    let v = n_c + 1;
+    let mut p_net = vec![0.0; n_c];
+    for r in 0..t_n {
+        for c in 0..n_c {
+            p_net[c] += post[r * v + c + 1];
+        }
+    }
+    let total: f64 = p_net.iter().sum();
+    p_net.iter_mut().for_each(|x| *x = if total > 0.0 { *x / total } else { 1.0 / n_c as f64 });
+    let p_cls = cls.probs(&crate::classify::span_features(prep, 0, prep.num_frames())?)?;
+    let score = |c: usize| 0.5 * (p_net[c] + p_cls[c]);
+    let best = (1..n_c).fold(0, |a, c| if score(c) > score(a) { c } else { a });
+    if score(best) < MIN_WHOLE_SCORE {
+        return Ok(d);
+    }
+    let (z, t, w) = &logits[0];
+    let mut program = aligned_blocks(model, units, (z, *t, *w), &[best + 1])?;
+    for b in &mut program {
+        b.repetitions.iter_mut().for_each(|r| r.score = score(best));
     }
     Ok(Description { program, ..d })
 }

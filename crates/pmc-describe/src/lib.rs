@@ -52,7 +52,7 @@ mod signal;
 mod tensor;
 pub mod train;
 
-pub use describer::{Describer, DEFAULT_BEAM, DEFAULT_WINDOW, MIN_WINDOW};
+pub use describer::{Describer, DEFAULT_BEAM, DEFAULT_WINDOW, MIN_WHOLE_SCORE, MIN_WINDOW};
 pub use description::{Block, Description, Repetition};
 pub use live::{LiveDescriber, LiveEvent, LiveParams};
 pub use model::Model;

@@ -97,3 +97,53 @@ fn clip_labelled_videos_must_fit_the_declared_counts() {
     let e = train_recipe(&train, None, &["squat".to_string()], &p, &mut |_, _| {}).map(|_| ()).unwrap_err().to_string();
     assert!(e.contains("golf_swing"), "{e}");
 }
+
+/// A moving clip in which the network and the count refinement find no repetition is named as
+/// a whole: one repetition of the concept the network's posteriors and the span classifier
+/// agree on, when its score is at least `MIN_WHOLE_SCORE`; the rest stay empty. The bundled
+/// model (RepCount only, no span classifier) with a span classifier fitted here on half of
+/// Penn's clips of the RepCount exercises, read on the other half.
+#[test]
+fn a_moving_clip_the_network_leaves_blank_is_named_as_a_whole() {
+    let Some(p) = penn() else { return };
+    let ds = pmc_io::read_input(&p, pmc_io::Format::Auto).unwrap();
+    let bundled = pmc_describe::Model::load_dir(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/default")).unwrap();
+    let concepts = bundled.config.concepts.clone();
+    let shared: Vec<(&str, &str)> = pmc_io::pennaction::SHARED_WITH_REPCOUNT.to_vec();
+    let labelled: Vec<(Sequence, usize)> = ds
+        .items
+        .iter()
+        .filter_map(|it| {
+            let (_, c) = shared.iter().find(|(a, _)| Some(*a) == it.sequence.annotation.action.as_deref())?;
+            Some((features::prepare(&it.sequence).unwrap(), concepts.iter().position(|k| k == c).unwrap()))
+        })
+        .collect();
+    let samples: Vec<(Vec<f32>, usize)> =
+        labelled.iter().step_by(2).map(|(s, c)| (pmc_describe::classify::span_features(s, 0, s.num_frames()).unwrap(), *c)).collect();
+    let cls = pmc_describe::classify::SpanClassifier::fit(&samples, concepts.clone(), pmc_describe::classify::DEFAULT_LAMBDA).unwrap();
+    let m = bundled.with_classifier(cls).unwrap();
+    let (full, net) = (Describer::new(&m), Describer::new(&m).without_classifier());
+    let (mut blank, mut named, mut right) = (0, 0, 0);
+    for (prep, c) in labelled.iter().skip(1).step_by(2) {
+        let name = &prep.source.name;
+        if features::not_a_moving_body(prep).is_some() || !net.describe_prepared(prep).unwrap().program.is_empty() {
+            continue;
+        }
+        blank += 1;
+        let d = full.describe_prepared(prep).unwrap();
+        if d.program.is_empty() {
+            continue;
+        }
+        assert_eq!(d.program.len(), 1, "{name}: {}", d.program_text(None));
+        let b = &d.program[0];
+        assert_eq!((b.count, b.repetitions.len()), (1, 1), "{name}");
+        let score = b.repetitions[0].score;
+        assert!((pmc_describe::MIN_WHOLE_SCORE..=1.0).contains(&score), "{name}: score {score}");
+        assert!(b.start_frame < b.end_frame && b.end_frame <= prep.num_frames(), "{name}");
+        named += 1;
+        right += usize::from(b.concept == concepts[*c]);
+    }
+    eprintln!("held-out clips blank to the network: {blank}; named as a whole: {named}, {right} of them right");
+    // Measured: 59 blank, 58 named, 58 right.
+    assert!(2 * named >= blank && 10 * right >= 9 * named && named >= 1, "blank {blank}, named {named}, right {right}");
+}
