@@ -114,6 +114,19 @@ pub fn span_features(prep: &Sequence, start: usize, end: usize) -> Result<Vec<f3
     span_features_with(prep, start, end, DEFAULT_FEATURES)
 }
 
+/// [`span_features`] of frames [start, end) with each frame's x extent multiplied by its
+/// width/height ratio as re-estimated from limb-length constancy over the span
+/// ([`pmc_motion::preprocess::aspect_ratios`]): the proportions per-frame normalisation took away.
+pub fn restored_span_features(prep: &Sequence, start: usize, end: usize) -> Result<Vec<f32>, DescribeError> {
+    if start >= end || end > prep.num_frames() {
+        return Err(DescribeError::Input(format!("span [{start}, {end}) is empty or outside 0..{}", prep.num_frames())));
+    }
+    let span = prep.slice(start, end);
+    let r = pmc_motion::preprocess::aspect_ratios(&span)
+        .ok_or_else(|| DescribeError::Input(format!("restored span features need the common-13 layout, not {:?}", prep.layout())))?;
+    span_features(&pmc_motion::preprocess::rescale_width(&span, &r), 0, end - start)
+}
+
 /// The features of frames [start, end) of a prepared sequence (see [`SpanFeatures`]). Errors:
 /// not 13 joints, an empty or out-of-range span, a missing or non-finite position, no group.
 pub fn span_features_with(prep: &Sequence, start: usize, end: usize, kind: SpanFeatures) -> Result<Vec<f32>, DescribeError> {
@@ -197,6 +210,10 @@ pub struct SpanClassifier {
     pub w: Vec<f32>,
     /// Biases, C.
     pub b: Vec<f32>,
+    /// Whether it reads spans with each frame's width restored by its re-estimated aspect ratio
+    /// ([`restored_span_features`]) instead of as prepared ([`span_features`]).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub aspect_restored: bool,
 }
 
 /// How a fit went.
@@ -274,6 +291,7 @@ impl SpanClassifier {
             std: std.iter().map(|&v| v as f32).collect(),
             w: (0..c).flat_map(|k| theta[k * row..k * row + d].iter().map(|&v| v as f32)).collect(),
             b: (0..c).map(|k| theta[k * row + d] as f32).collect(),
+            aspect_restored: false,
         };
         cls.validate()?;
         Ok((cls, report))
@@ -282,6 +300,20 @@ impl SpanClassifier {
     /// Feature dimension D.
     pub fn dim(&self) -> usize {
         self.mean.len()
+    }
+
+    /// The features this classifier reads for frames [start, end) of a prepared sequence.
+    pub fn features(&self, prep: &Sequence, start: usize, end: usize) -> Result<Vec<f32>, DescribeError> {
+        if self.aspect_restored {
+            restored_span_features(prep, start, end)
+        } else {
+            span_features(prep, start, end)
+        }
+    }
+
+    /// Class probabilities of frames [start, end) of a prepared sequence.
+    pub fn read(&self, prep: &Sequence, start: usize, end: usize) -> Result<Vec<f64>, DescribeError> {
+        self.probs(&self.features(prep, start, end)?)
     }
 
     /// Class probabilities (softmax of the logits) of one feature vector. Errors: wrong length,

@@ -387,7 +387,7 @@ fn name_blocks(
             p_net.iter_mut().for_each(|x| *x = 1.0 / n_c as f64);
         }
         let (ta, tb) = (cuts[bi].min(b.start_frame), cuts[bi + 1].max(b.end_frame).min(t_frames));
-        let p_cls = cls.probs(&crate::classify::span_features(prep, ta, tb.max(ta + 1))?)?;
+        let p_cls = cls.read(prep, ta, tb.max(ta + 1))?;
         let score = |c: usize| 0.5 * (p_net[c] + p_cls[c]);
         // Ties go to the lower concept index.
         let best = (1..n_c).fold(0, |a, c| if score(c) > score(a) { c } else { a });
@@ -458,7 +458,7 @@ fn name_whole(
     }
     let total: f64 = p_net.iter().sum();
     p_net.iter_mut().for_each(|x| *x = if total > 0.0 { *x / total } else { 1.0 / n_c as f64 });
-    let p_cls = cls.probs(&crate::classify::span_features(prep, 0, prep.num_frames())?)?;
+    let p_cls = cls.read(prep, 0, prep.num_frames())?;
     let score = |c: usize| 0.5 * (p_net[c] + p_cls[c]);
     let best = (1..n_c).fold(0, |a, c| if score(c) > score(a) { c } else { a });
     if score(best) < MIN_WHOLE_SCORE {

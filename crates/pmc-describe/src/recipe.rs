@@ -630,11 +630,12 @@ pub(crate) fn fit_classifier(
             if b <= a {
                 continue;
             }
-            samples.push((crate::classify::span_features(seq, a, b)?, k));
-            samples.push((crate::classify::span_features(&mirrored, a, b)?, k));
+            samples.push((crate::classify::restored_span_features(seq, a, b)?, k));
+            samples.push((crate::classify::restored_span_features(&mirrored, a, b)?, k));
         }
     }
-    crate::classify::SpanClassifier::fit(&samples, concepts.to_vec(), CLASSIFIER_LAMBDA)
+    let cls = crate::classify::SpanClassifier::fit(&samples, concepts.to_vec(), CLASSIFIER_LAMBDA)?;
+    Ok(crate::classify::SpanClassifier { aspect_restored: true, ..cls })
 }
 
 /// Self-training: force-align every fitting video to its transcript and keep the repetitions with
