@@ -194,6 +194,8 @@ fn pose_stats(s: &Sequence) -> Vec<f64> {
 #[derive(Default)]
 struct ClipAcc {
     pairs: Vec<(String, String)>,
+    /// Per pair: the clip's name and its program.
+    names: Vec<(String, String)>,
 }
 
 /// The label given to a clip whose program is empty.
@@ -203,6 +205,7 @@ fn eval_clips(describer: &Describer, held: &[&(Sequence, Labels)], acc: &mut Cli
     for (s, l) in held {
         let d = describer.describe_prepared(s)?;
         acc.pairs.push((l.exercise.clone(), majority(&d.tokens()).unwrap_or_else(|| NOTHING.into())));
+        acc.names.push((s.source.name.clone(), d.program_text(s.fps)));
     }
     Ok(())
 }
@@ -238,9 +241,16 @@ fn clip_summary(acc: &ClipAcc, subset: &[&str]) -> serde_json::Value {
         .collect();
     let (all, n) = acc_of(&|_| true);
     let (sub, n_sub) = acc_of(&|c| subset.contains(&c));
+    let misread: Vec<serde_json::Value> = acc
+        .pairs
+        .iter()
+        .zip(&acc.names)
+        .filter(|(p, _)| p.0 != p.1)
+        .map(|((t, r), (name, program))| serde_json::json!({"name": name, "action": t, "read_as": r, "program": program}))
+        .collect();
     serde_json::json!({"clips": n, "top1": all, "subset": subset, "subset_clips": n_sub, "subset_top1": sub,
         "empty_programs": acc.pairs.iter().filter(|p| p.1 == NOTHING).count(),
-        "per_class": per, "confusion": {"rows": rows, "columns": cols, "counts": m}})
+        "per_class": per, "confusion": {"rows": rows, "columns": cols, "counts": m}, "misread": misread})
 }
 
 /// Metrics of one trained model on labelled, prepared videos it was not trained on.
