@@ -533,3 +533,24 @@ pub fn clip_table(c: &serde_json::Value) -> String {
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_clip_summary_counts_top1_and_lists_the_misread_clips() {
+        let pairs = [("squat", "squat"), ("squat", "push_up"), ("golf_swing", NOTHING), ("golf_swing", "golf_swing")];
+        let acc = ClipAcc {
+            pairs: pairs.iter().map(|(a, b)| (a.to_string(), b.to_string())).collect(),
+            names: (0..4).map(|i| (format!("c{i}"), format!("p{i}"))).collect(),
+        };
+        let s = clip_summary(&acc, &["squat"]);
+        assert_eq!((s["top1"].as_f64(), s["subset_top1"].as_f64(), s["empty_programs"].as_u64()), (Some(0.5), Some(0.5), Some(1)));
+        let m = s["misread"].as_array().unwrap();
+        assert_eq!(m.len(), 2);
+        assert_eq!(m[0], serde_json::json!({"name": "c1", "action": "squat", "read_as": "push_up", "program": "p1"}));
+        assert_eq!((m[1]["name"].as_str(), m[1]["read_as"].as_str()), (Some("c2"), Some(NOTHING)));
+        assert_eq!(s["confusion"]["columns"], serde_json::json!(["golf_swing", "squat", "nothing", "push_up"]));
+    }
+}
