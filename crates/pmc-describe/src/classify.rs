@@ -636,4 +636,48 @@ mod tests {
         let seq25 = Sequence::from_positions(Layout::Body25, vec![[0.0; 2]; 25 * 3], CoordSpace::Canonical).unwrap();
         assert!(span_features(&seq25, 0, 3).is_err());
     }
+
+    #[test]
+    fn a_restored_reading_rescales_each_frame_by_its_ratio_and_is_recorded() {
+        // A standing body (common-13) whose width breathes between 0.5x and 1.5x over 40 frames.
+        let body: [[f64; 2]; J] = [
+            [0.0, -80.0],
+            [-20.0, -60.0],
+            [20.0, -60.0],
+            [-25.0, -35.0],
+            [25.0, -35.0],
+            [-28.0, -10.0],
+            [28.0, -10.0],
+            [-12.0, 0.0],
+            [12.0, 0.0],
+            [-13.0, 40.0],
+            [13.0, 40.0],
+            [-14.0, 80.0],
+            [14.0, 80.0],
+        ];
+        let xy: Vec<[f64; 2]> = (0..40)
+            .flat_map(|t| {
+                let w = 1.0 + 0.5 * (t as f64 / 6.0).sin();
+                body.iter().map(move |p| [256.0 + w * p[0], 256.0 + p[1]])
+            })
+            .collect();
+        let seq = Sequence::from_positions(Layout::Common13, xy, CoordSpace::Canonical).unwrap();
+        let (a, b) = (5, 35);
+        let span = seq.slice(a, b);
+        let r = pmc_motion::preprocess::aspect_ratios(&span).unwrap();
+        let want = span_features(&pmc_motion::preprocess::rescale_width(&span, &r), 0, b - a).unwrap();
+        assert_eq!(restored_span_features(&seq, a, b).unwrap(), want);
+        assert_ne!(span_features(&seq, a, b).unwrap(), want);
+        assert!(restored_span_features(&seq, 3, 3).is_err() && restored_span_features(&seq, 0, 41).is_err());
+        // The classifier reads what it was fitted on, and says so in its file only when restored.
+        let samples = vec![(span_features(&seq, 0, 20).unwrap(), 0), (span_features(&seq, 20, 40).unwrap(), 1)];
+        let plain = SpanClassifier::fit(&samples, names(2), DEFAULT_LAMBDA).unwrap();
+        assert!(!plain.aspect_restored && !serde_json::to_string(&plain).unwrap().contains("aspect_restored"));
+        assert_eq!(plain.features(&seq, a, b).unwrap(), span_features(&seq, a, b).unwrap());
+        let restored = SpanClassifier { aspect_restored: true, ..plain.clone() };
+        assert_eq!(restored.features(&seq, a, b).unwrap(), want);
+        assert_eq!(restored.read(&seq, a, b).unwrap(), restored.probs(&want).unwrap());
+        let back: SpanClassifier = serde_json::from_str(&serde_json::to_string(&restored).unwrap()).unwrap();
+        assert_eq!(back, restored);
+    }
 }
