@@ -241,17 +241,27 @@ const LIMBS: [(usize, usize, f64, f64); 12] = [
 /// relative squared error) to the standard ones. `None` for a degenerate frame.
 fn frame_ratio(f: &[[f64; 2]]) -> Option<f64> {
     const STEPS: usize = 80;
-    let d: Vec<(f64, f64, f64, f64)> = LIMBS
-        .iter()
-        .map(|&(i, j, l, w)| ((f[j][0] - f[i][0]).powi(2), (f[j][1] - f[i][1]).powi(2), l, w))
-        .collect();
-    if d.iter().any(|x| !(x.0.is_finite() && x.1.is_finite())) {
-        return None;
+    // The grid and its squares, computed once (the same values the loop below would compute).
+    static GRID: std::sync::OnceLock<[(f64, f64); STEPS + 1]> = std::sync::OnceLock::new();
+    let grid = GRID.get_or_init(|| {
+        std::array::from_fn(|k| {
+            let r = 4f64.powf(2.0 * k as f64 / STEPS as f64 - 1.0);
+            (r, r * r)
+        })
+    });
+    let mut d = [(0.0, 0.0, 0.0, 0.0); LIMBS.len()];
+    for (x, &(i, j, l, w)) in d.iter_mut().zip(&LIMBS) {
+        *x = ((f[j][0] - f[i][0]).powi(2), (f[j][1] - f[i][1]).powi(2), l, w);
+        if !(x.0.is_finite() && x.1.is_finite()) {
+            return None;
+        }
     }
     let mut best: Option<(f64, f64)> = None;
-    for k in 0..=STEPS {
-        let r = 4f64.powf(2.0 * k as f64 / STEPS as f64 - 1.0);
-        let m: Vec<f64> = d.iter().map(|x| (r * r * x.0 + x.1).sqrt()).collect();
+    let mut m = [0.0; LIMBS.len()];
+    for &(r, r2) in grid {
+        for (mk, x) in m.iter_mut().zip(&d) {
+            *mk = (r2 * x.0 + x.1).sqrt();
+        }
         let (num, den) = d.iter().zip(&m).fold((0.0, 0.0), |(a, b), (x, mk)| (a + x.3 * mk * x.2, b + x.3 * mk * mk));
         if den <= 0.0 {
             continue;
@@ -400,5 +410,41 @@ mod tests {
         for p in sm.positions() {
             assert!((p[0] - 5.0).abs() < 1e-12 && (p[1] - 7.0).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn frame_ratio_is_the_plain_grid_search() {
+        // The straightforward search over the same grid, for frames of a squeezed standard body
+        // with a deterministic wobble on each joint.
+        let plain = |f: &[[f64; 2]]| -> Option<f64> {
+            let d: Vec<(f64, f64, f64, f64)> = LIMBS.iter().map(|&(i, j, l, w)| ((f[j][0] - f[i][0]).powi(2), (f[j][1] - f[i][1]).powi(2), l, w)).collect();
+            if d.iter().any(|x| !(x.0.is_finite() && x.1.is_finite())) {
+                return None;
+            }
+            let mut best: Option<(f64, f64)> = None;
+            for k in 0..=80 {
+                let r = 4f64.powf(2.0 * k as f64 / 80.0 - 1.0);
+                let m: Vec<f64> = d.iter().map(|x| (r * r * x.0 + x.1).sqrt()).collect();
+                let (num, den) = d.iter().zip(&m).fold((0.0, 0.0), |(a, b), (x, mk)| (a + x.3 * mk * x.2, b + x.3 * mk * mk));
+                if den <= 0.0 {
+                    continue;
+                }
+                let sc = num / den;
+                let err: f64 = d.iter().zip(&m).map(|(x, mk)| x.3 * ((sc * mk - x.2) / x.2).powi(2)).sum();
+                if best.is_none_or(|(e, _)| err < e) {
+                    best = Some((err, r));
+                }
+            }
+            best.map(|b| b.1)
+        };
+        for t in 0..200 {
+            let squeeze = 0.3 + 0.02 * t as f64;
+            let f: Vec<[f64; 2]> = (0..13).map(|j| [squeeze * (j as f64 * 7.3 + (t * j) as f64 % 5.0), j as f64 * 11.0 + (t as f64 * 0.7).sin()]).collect();
+            assert_eq!(frame_ratio(&f).map(f64::to_bits), plain(&f).map(f64::to_bits), "frame {t}");
+        }
+        let mut f = vec![[0.0; 2]; 13];
+        assert_eq!(frame_ratio(&f), plain(&f));
+        f[3][0] = f64::NAN;
+        assert_eq!(frame_ratio(&f), None);
     }
 }
