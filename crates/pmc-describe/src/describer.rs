@@ -356,7 +356,6 @@ fn name_blocks(
     }
     let n_c = model.config.concepts.len();
     let (post, t_n) = summed_posteriors(logits);
-    let v = n_c + 1;
     let t_frames = prep.num_frames();
     let cuts: Vec<usize> = std::iter::once(0)
         .chain(d.program.windows(2).map(|w| (w[0].end_frame + w[1].start_frame.max(w[0].end_frame)) / 2))
@@ -374,23 +373,9 @@ fn name_blocks(
                 (i, i)
             }
         };
-        let mut p_net = vec![0.0; n_c];
-        for r in 2 * i0..=(2 * i1).min(t_n.saturating_sub(1)) {
-            for c in 0..n_c {
-                p_net[c] += post[r * v + c + 1];
-            }
-        }
-        let total: f64 = p_net.iter().sum();
-        if total > 0.0 {
-            p_net.iter_mut().for_each(|x| *x /= total);
-        } else {
-            p_net.iter_mut().for_each(|x| *x = 1.0 / n_c as f64);
-        }
+        let p_net = net_distribution(&post, n_c, 2 * i0..(2 * i1).min(t_n.saturating_sub(1)) + 1);
         let (ta, tb) = (cuts[bi].min(b.start_frame), cuts[bi + 1].max(b.end_frame).min(t_frames));
-        let p_cls = cls.read(prep, ta, tb.max(ta + 1))?;
-        let score = |c: usize| 0.5 * (p_net[c] + p_cls[c]);
-        // Ties go to the lower concept index.
-        let best = (1..n_c).fold(0, |a, c| if score(c) > score(a) { c } else { a });
+        let (best, _) = best_of_both(&p_net, &cls.read(prep, ta, tb.max(ta + 1))?);
         b.concept = model.config.concepts[best].clone();
         match program.last_mut() {
             Some(prev) if prev.concept == b.concept => {
@@ -427,6 +412,33 @@ fn summed_posteriors(logits: &[(Vec<f32>, usize, usize)]) -> (Vec<f64>, usize) {
     (post, t_n)
 }
 
+/// The network's distribution over the concepts on lattice rows `rows` of summed posteriors
+/// (T x (C + 1), blank first): the non-blank posteriors summed, normalised (uniform if none).
+fn net_distribution(post: &[f64], n_c: usize, rows: std::ops::Range<usize>) -> Vec<f64> {
+    let v = n_c + 1;
+    let mut p = vec![0.0; n_c];
+    for r in rows {
+        for c in 0..n_c {
+            p[c] += post[r * v + c + 1];
+        }
+    }
+    let total: f64 = p.iter().sum();
+    if total > 0.0 {
+        p.iter_mut().for_each(|x| *x /= total);
+    } else {
+        p.iter_mut().for_each(|x| *x = 1.0 / n_c as f64);
+    }
+    p
+}
+
+/// The concept with the highest mean of two distributions, and that mean (ties go to the lower
+/// concept index).
+fn best_of_both(p_net: &[f64], p_cls: &[f64]) -> (usize, f64) {
+    let score = |c: usize| 0.5 * (p_net[c] + p_cls[c]);
+    let best = (1..p_net.len()).fold(0, |a, c| if score(c) > score(a) { c } else { a });
+    (best, score(best))
+}
+
 /// The smallest score (mean of the network's and the span classifier's probability) at which a
 /// moving sequence the network read no repetition in is named: the concept is then more likely
 /// than all the others together.
@@ -449,25 +461,15 @@ fn name_whole(
 ) -> Result<Description, DescribeError> {
     let n_c = model.config.concepts.len();
     let (post, t_n) = summed_posteriors(logits);
-    let v = n_c + 1;
-    let mut p_net = vec![0.0; n_c];
-    for r in 0..t_n {
-        for c in 0..n_c {
-            p_net[c] += post[r * v + c + 1];
-        }
-    }
-    let total: f64 = p_net.iter().sum();
-    p_net.iter_mut().for_each(|x| *x = if total > 0.0 { *x / total } else { 1.0 / n_c as f64 });
-    let p_cls = cls.read(prep, 0, prep.num_frames())?;
-    let score = |c: usize| 0.5 * (p_net[c] + p_cls[c]);
-    let best = (1..n_c).fold(0, |a, c| if score(c) > score(a) { c } else { a });
-    if score(best) < MIN_WHOLE_SCORE {
+    let p_net = net_distribution(&post, n_c, 0..t_n);
+    let (best, score) = best_of_both(&p_net, &cls.read(prep, 0, prep.num_frames())?);
+    if score < MIN_WHOLE_SCORE {
         return Ok(d);
     }
     let (z, t, w) = &logits[0];
     let mut program = aligned_blocks(model, units, (z, *t, *w), &[best + 1])?;
     for b in &mut program {
-        b.repetitions.iter_mut().for_each(|r| r.score = score(best));
+        b.repetitions.iter_mut().for_each(|r| r.score = score);
     }
     Ok(Description { program, ..d })
 }
