@@ -338,9 +338,10 @@ fn page_end_to_end_in_headless_chromium() -> R<()> {
     eprintln!("browser: live: {sent} frames in {:.1} s from Start to Stop ({:.1} frames/s of real time; the session assumes 15)", t_stop.as_secs_f64(), sent / t_stop.as_secs_f64());
     // Which camera frames the page grabs depends on timing (it sends one when the last is
     // answered), so the keypoints differ from run to run; on this two-jump clip the final count
-    // was 2 in 5 local runs (2 of them with both cores kept busy) and 1 in one CI run (the describer's count on a short
-    // stream, measured offline by `pmc eval live`). The pipeline is what is checked here: one
-    // jump_jack block, its count within one of the truth, and the same count on screen.
+    // was 2 in 5 local runs (2 of them with both cores kept busy) and 1 in one CI run (the
+    // describer's count on a short stream, measured offline by `pmc eval live`). The pipeline
+    // is what is checked here: one jump_jack block, its count within one of the truth, and the
+    // same count on screen.
     let count_of = |s: &str| s.strip_prefix("jump_jack x").and_then(|r| r.split_whitespace().next()).and_then(|n| n.parse::<u32>().ok());
     let n = count_of(live_program.trim()).unwrap_or_else(|| panic!("live program: {live_program:?}"));
     assert!((1..=3).contains(&n) && !live_program.contains(';'), "live program: {live_program:?}");
