@@ -44,7 +44,8 @@ enum Command {
     Train(commands::train::Args),
     /// Describe sequences as programs (`jump_jack x5 (0.0-6.1 s); squat x3 (6.4-11.0 s)`).
     Describe(commands::describe::Args),
-    /// Concept libraries: `pmc concepts learn DATASET -o LIB`, `pmc concepts show [LIB]`.
+    /// Concept libraries: `pmc concepts learn DATASET -o LIB`, `pmc concepts show [LIB]`, and
+    /// teaching a model a new concept: `pmc concepts add NAME EXAMPLE... --model M -o DIR`.
     Concepts(commands::concepts::Args),
     /// Synthesise motion from a program (`jump_jack x3; squat x2`) with a concept library.
     Synthesize(commands::synthesize::Args),

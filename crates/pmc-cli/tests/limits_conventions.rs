@@ -265,6 +265,7 @@ fn quiet_is_accepted_by_every_subcommand() {
         &["describe"],
         &["concepts", "learn"],
         &["concepts", "show"],
+        &["concepts", "add"],
         &["synthesize"],
         &["edit"],
         &["eval", "describe"],

@@ -88,7 +88,7 @@ pub fn description_from_labels(labels: &Labels, name: &str, num_frames: usize) -
                 b.end_frame = e;
                 b.repetitions.push(r);
             }
-            _ => program.push(Block { concept: c.clone(), count: 1, start_frame: s, end_frame: e, repetitions: vec![r] }),
+            _ => program.push(Block { concept: c.clone(), count: 1, start_frame: s, end_frame: e, repetitions: vec![r], confidence: None }),
         }
     }
     Description { name: name.into(), num_frames, program, reason: None }

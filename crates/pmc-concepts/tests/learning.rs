@@ -121,6 +121,7 @@ fn desc(blocks: &[(&str, usize)]) -> Description {
                 start_frame: 0,
                 end_frame: 1,
                 repetitions: vec![Repetition { start_frame: 0, end_frame: 1, score: 1.0 }; *n],
+                confidence: None,
             })
             .collect(),
         reason: None,

@@ -35,12 +35,14 @@ pub struct Describer<'m> {
     window: usize,
     /// Name blocks with the model's span classifier too (where it has one).
     classify: bool,
+    /// The open vocabulary's threshold (None: the vocabulary's own default).
+    min_confidence: Option<f64>,
 }
 
 impl<'m> Describer<'m> {
     /// The default settings: beam width [`DEFAULT_BEAM`], the default refinement.
     pub fn new(model: &'m Model) -> Describer<'m> {
-        Describer { model, refine: Some(RefineParams::default()), beam: DEFAULT_BEAM, window: DEFAULT_WINDOW, classify: true }
+        Describer { model, refine: Some(RefineParams::default()), beam: DEFAULT_BEAM, window: DEFAULT_WINDOW, classify: true, min_confidence: None }
     }
 
     /// Length in frames (at least [`MIN_WINDOW`]) above which a sequence is described in
@@ -82,6 +84,19 @@ impl<'m> Describer<'m> {
         self
     }
 
+    /// With a model that has an open vocabulary ([`crate::vocab`]): blocks whose confidence is
+    /// under this (in [0, 1]; clamped) are named [`crate::vocab::UNKNOWN`]. 0: every block keeps
+    /// a name (taught concepts are still named). Default: the vocabulary's own threshold.
+    pub fn min_confidence(mut self, c: f64) -> Self {
+        self.min_confidence = Some(if c.is_nan() { 0.0 } else { c.clamp(0.0, 1.0) });
+        self
+    }
+
+    /// The threshold in use: the one set, else the model's vocabulary's (None without one).
+    pub fn confidence_threshold(&self) -> Option<f64> {
+        self.model.vocabulary().map(|v| self.min_confidence.unwrap_or(v.min_confidence))
+    }
+
     pub fn model(&self) -> &'m Model {
         self.model
     }
@@ -93,7 +108,7 @@ impl<'m> Describer<'m> {
 
     /// These settings with another model.
     pub(crate) fn with_model<'n>(&self, model: &'n Model) -> Describer<'n> {
-        Describer { model, refine: self.refine.clone(), beam: self.beam, window: self.window, classify: self.classify }
+        Describer { model, refine: self.refine.clone(), beam: self.beam, window: self.window, classify: self.classify, min_confidence: self.min_confidence }
     }
 
     /// The description of a sequence from any source (raw keypoints, any layout): named after
@@ -202,9 +217,13 @@ impl<'m> Describer<'m> {
         let mut all = members.iter().zip(&logits).map(|(m, z)| one(m, z)).collect::<Result<Vec<_>, _>>()?;
         let k = if all.len() == 1 { 0 } else { medoid(&all.iter().map(|d| d.tokens()).collect::<Vec<_>>()) };
         let d = all.swap_remove(k);
-        match (self.classify, self.model.classifier()) {
-            (true, Some(c)) if d.program.is_empty() => name_whole(self.model, c, prep, units, &logits, d),
-            (true, Some(c)) => name_blocks(self.model, c, prep, units, &logits, d),
+        let d = match (self.classify, self.model.classifier()) {
+            (true, Some(c)) if d.program.is_empty() => name_whole(self.model, c, prep, units, &logits, d)?,
+            (true, Some(c)) => name_blocks(self.model, c, prep, units, &logits, d)?,
+            _ => d,
+        };
+        match (self.model.vocabulary(), self.confidence_threshold()) {
+            (Some(v), Some(t)) => open_blocks(v, prep, d, t),
             _ => Ok(d),
         }
     }
@@ -287,7 +306,8 @@ impl Stitcher {
                 .map(|r| Repetition { start_frame: r.start_frame + a, end_frame: r.end_frame + a, score: r.score })
                 .filter(|r| (lo..hi).contains(&((r.start_frame + r.end_frame) / 2)))
                 .collect();
-            if let Some(b) = Block::from_repetitions(block.concept, reps) {
+            if let Some(mut b) = Block::from_repetitions(block.concept, reps) {
+                b.confidence = block.confidence;
                 self.join(k, b);
             }
         }
@@ -308,9 +328,7 @@ impl Stitcher {
                 b.start_frame = mid;
             }
             if prev.concept == b.concept && Some(k) != self.last_window {
-                prev.repetitions.append(&mut b.repetitions);
-                prev.count = prev.repetitions.len();
-                prev.end_frame = b.end_frame;
+                prev.absorb(b);
                 self.last_window = Some(k);
                 return;
             }
@@ -356,13 +374,9 @@ fn name_blocks(
     }
     let n_c = model.config.concepts.len();
     let (post, t_n) = summed_posteriors(logits);
-    let t_frames = prep.num_frames();
-    let cuts: Vec<usize> = std::iter::once(0)
-        .chain(d.program.windows(2).map(|w| (w[0].end_frame + w[1].start_frame.max(w[0].end_frame)) / 2))
-        .chain(std::iter::once(t_frames))
-        .collect();
+    let spans = territories(&d.program, prep.num_frames());
     let mut program: Vec<Block> = Vec::with_capacity(d.program.len());
-    for (bi, mut b) in d.program.into_iter().enumerate() {
+    for (mut b, (ta, tb)) in d.program.into_iter().zip(spans) {
         // Units whose middle lies in the block (at least the one holding its first frame).
         let mid = |u: &Unit| (u.start_frame + u.end_frame) / 2;
         let inside: Vec<usize> = (0..units.len()).filter(|&i| (b.start_frame..b.end_frame).contains(&mid(&units[i]))).collect();
@@ -374,17 +388,60 @@ fn name_blocks(
             }
         };
         let p_net = net_distribution(&post, n_c, 2 * i0..(2 * i1).min(t_n.saturating_sub(1)) + 1);
-        let (ta, tb) = (cuts[bi].min(b.start_frame), cuts[bi + 1].max(b.end_frame).min(t_frames));
-        let (best, _) = best_of_both(&p_net, &cls.read(prep, ta, tb.max(ta + 1))?);
+        let (best, _) = best_of_both(&p_net, &cls.read(prep, ta, tb)?);
         b.concept = model.config.concepts[best].clone();
-        match program.last_mut() {
-            Some(prev) if prev.concept == b.concept => {
-                prev.repetitions.append(&mut b.repetitions);
-                prev.count = prev.repetitions.len();
-                prev.end_frame = b.end_frame;
-            }
-            _ => program.push(b),
+        push_joined(&mut program, b);
+    }
+    Ok(Description { program, ..d })
+}
+
+/// Appends a block to a program, joined to the last block when both name the same concept.
+fn push_joined(program: &mut Vec<Block>, b: Block) {
+    match program.last_mut() {
+        Some(prev) if prev.concept == b.concept => prev.absorb(b),
+        _ => program.push(b),
+    }
+}
+
+/// The territory of each block of a program over `t_frames` frames: from the middle of the gap
+/// before it to the middle of the gap after it (the whole sequence for a one-block program),
+/// never less than the block itself.
+pub(crate) fn territories(program: &[Block], t_frames: usize) -> Vec<(usize, usize)> {
+    let cuts: Vec<usize> = std::iter::once(0)
+        .chain(program.windows(2).map(|w| (w[0].end_frame + w[1].start_frame.max(w[0].end_frame)) / 2))
+        .chain(std::iter::once(t_frames))
+        .collect();
+    program
+        .iter()
+        .enumerate()
+        .map(|(bi, b)| {
+            let (ta, tb) = (cuts[bi].min(b.start_frame), cuts[bi + 1].max(b.end_frame).min(t_frames));
+            (ta, tb.max(ta + 1))
+        })
+        .collect()
+}
+
+/// Judges each block of a description with the model's open vocabulary ([`crate::vocab`]) over
+/// its territory: the block gets the confidence that its movement is of a known concept; under
+/// `min_confidence` it is [`crate::vocab::UNKNOWN`], else when the nearest prototype is a taught
+/// concept it takes that name (the network cannot name taught concepts); neighbouring blocks
+/// that now name the same concept are joined. Counts and spans are unchanged.
+fn open_blocks(vocab: &crate::vocab::Vocabulary, prep: &Sequence, d: Description, min_confidence: f64) -> Result<Description, DescribeError> {
+    if d.program.is_empty() {
+        return Ok(d);
+    }
+    let spans = territories(&d.program, prep.num_frames());
+    let mut program: Vec<Block> = Vec::with_capacity(d.program.len());
+    for (mut b, (ta, tb)) in d.program.into_iter().zip(spans) {
+        let j = vocab.judge(&crate::vocab::Vocabulary::features(prep, ta, tb)?)?;
+        b.confidence = Some(j.confidence);
+        let nearest = &vocab.prototypes[j.nearest];
+        if j.confidence < min_confidence {
+            b.concept = crate::vocab::UNKNOWN.to_string();
+        } else if nearest.taught {
+            b.concept = nearest.concept.clone();
         }
+        push_joined(&mut program, b);
     }
     Ok(Description { program, ..d })
 }

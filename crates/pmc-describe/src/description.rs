@@ -23,6 +23,11 @@ pub struct Block {
     pub start_frame: usize,
     pub end_frame: usize,
     pub repetitions: Vec<Repetition>,
+    /// With a model that has an open vocabulary ([`crate::vocab`]): the calibrated confidence
+    /// that the block's movement is of a concept the model knows (a block under the threshold is
+    /// named [`crate::vocab::UNKNOWN`]). Absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub confidence: Option<f64>,
 }
 
 impl Block {
@@ -30,7 +35,21 @@ impl Block {
     /// repetition's start to the last one's end. `None` when `reps` is empty.
     pub fn from_repetitions(concept: String, reps: Vec<Repetition>) -> Option<Block> {
         let (start_frame, end_frame) = (reps.first()?.start_frame, reps.last()?.end_frame);
-        Some(Block { concept, count: reps.len(), start_frame, end_frame, repetitions: reps })
+        Some(Block { concept, count: reps.len(), start_frame, end_frame, repetitions: reps, confidence: None })
+    }
+
+    /// Appends the repetitions of the block that follows (its concept is not checked): the
+    /// count and end follow, and the confidence becomes the repetition-weighted mean of both
+    /// (the one present where only one has it).
+    pub fn absorb(&mut self, mut next: Block) {
+        let (n, m) = (self.repetitions.len() as f64, next.repetitions.len() as f64);
+        self.confidence = match (self.confidence, next.confidence) {
+            (Some(a), Some(b)) if n + m > 0.0 => Some((a * n + b * m) / (n + m)),
+            (a, b) => a.or(b),
+        };
+        self.repetitions.append(&mut next.repetitions);
+        self.count = self.repetitions.len();
+        self.end_frame = next.end_frame.max(self.end_frame);
     }
 }
 

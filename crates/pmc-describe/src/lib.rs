@@ -45,12 +45,14 @@ pub mod features;
 pub mod live;
 pub mod metrics;
 pub mod model;
+pub mod open;
 pub mod phase;
 pub mod recipe;
 mod refine;
 mod signal;
 mod tensor;
 pub mod train;
+pub mod vocab;
 
 pub use describer::{Describer, DEFAULT_BEAM, DEFAULT_WINDOW, MIN_WHOLE_SCORE, MIN_WINDOW};
 pub use description::{Block, Description, Repetition};

@@ -87,6 +87,12 @@ pub struct ModelConfig {
     /// without one, which name blocks by the network alone.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub classifier: Option<crate::classify::SpanClassifier>,
+    /// The open vocabulary ([`crate::vocab`]): one prototype per concept in a space of
+    /// phase-free span features, so that a block matching none is called unknown, plus the
+    /// concepts taught from examples (`pmc concepts add`), which only it knows. None in models
+    /// without one: every block keeps the network's name.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vocabulary: Option<crate::vocab::Vocabulary>,
 }
 
 impl ModelConfig {
@@ -105,6 +111,7 @@ impl ModelConfig {
             phase: None,
             voters: Vec::new(),
             classifier: None,
+            vocabulary: None,
         }
     }
 
@@ -152,6 +159,17 @@ impl ModelConfig {
                 return Err(DescribeError::Model(format!(
                     "the span classifier's concepts ({}) are not the model's ({})",
                     c.concepts.join(", "),
+                    self.concepts.join(", ")
+                )));
+            }
+        }
+        if let Some(v) = &self.vocabulary {
+            v.validate()?;
+            let known: Vec<&str> = v.prototypes.iter().filter(|p| !p.taught).map(|p| p.concept.as_str()).collect();
+            if known != self.concepts.iter().map(String::as_str).collect::<Vec<_>>() {
+                return Err(DescribeError::Model(format!(
+                    "the vocabulary's learnt concepts ({}) are not the model's ({})",
+                    known.join(", "),
                     self.concepts.join(", ")
                 )));
             }
@@ -333,6 +351,19 @@ impl Model {
         self.config.classifier = Some(c);
         self.config.validate()?;
         Ok(self)
+    }
+
+    /// The model with an open vocabulary (see [`ModelConfig::vocabulary`]); an error where its
+    /// learnt concepts are not the model's.
+    pub fn with_vocabulary(mut self, v: crate::vocab::Vocabulary) -> Result<Model, DescribeError> {
+        self.config.vocabulary = Some(v);
+        self.config.validate()?;
+        Ok(self)
+    }
+
+    /// The open vocabulary, where the model has one.
+    pub fn vocabulary(&self) -> Option<&crate::vocab::Vocabulary> {
+        self.config.vocabulary.as_ref()
     }
 
     /// The span classifier, where the model has one.

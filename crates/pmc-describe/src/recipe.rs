@@ -278,6 +278,9 @@ pub struct RecipeParams {
     /// of annotated repetitions and whole clip-labelled videos, each with its mirror image
     /// (once for a committee).
     pub classifier: bool,
+    /// Also fit the open vocabulary ([`crate::vocab`], [`ModelConfig::vocabulary`]) on the same
+    /// spans as the span classifier (once for a committee).
+    pub vocabulary: bool,
 }
 
 impl Default for RecipeParams {
@@ -301,6 +304,7 @@ impl Default for RecipeParams {
             clip_labelled: 0,
             clip_weight: 1.0,
             classifier: true,
+            vocabulary: true,
         }
     }
 }
@@ -329,7 +333,7 @@ pub struct RecipeReport {
     /// Seconds spent training the phase counter (0 when none).
     #[serde(default)]
     pub phase_seconds: f64,
-    /// Seconds spent fitting the span classifier (0 when none).
+    /// Seconds spent fitting the span classifier and the open vocabulary (0 when neither).
     #[serde(default)]
     pub classifier_seconds: f64,
 }
@@ -363,6 +367,7 @@ pub fn train_recipe(
             let pk = RecipeParams {
                 committee: 1,
                 classifier: false,
+                vocabulary: false,
                 seed: p.seed.wrapping_add(k.wrapping_mul(COMMITTEE_SEED_STEP)),
                 ..p.clone()
             };
@@ -379,11 +384,7 @@ pub fn train_recipe(
         }
         let first = models.remove(0);
         let mut model = Model::committee(first, models)?;
-        if p.classifier {
-            let t0 = std::time::Instant::now();
-            model = model.with_classifier(fit_classifier(videos, p, concepts)?)?;
-            report.classifier_seconds = t0.elapsed().as_secs_f64();
-        }
+        model = attach_naming(model, videos, p, concepts, &mut report)?;
         report.seconds = start.elapsed().as_secs_f64();
         return Ok((model, report));
     }
@@ -579,31 +580,41 @@ pub fn train_recipe(
         model = model.with_phase(ph);
         report.phase_seconds = t0.elapsed().as_secs_f64();
     }
-    if p.classifier {
-        let t0 = std::time::Instant::now();
-        model = model.with_classifier(fit_classifier(videos, p, concepts)?)?;
-        report.classifier_seconds = t0.elapsed().as_secs_f64();
-    }
+    model = attach_naming(model, videos, p, concepts, &mut report)?;
     report.seconds = start.elapsed().as_secs_f64();
     Ok((model, report))
+}
+
+/// The span classifier and the open vocabulary, as `p` asks.
+fn attach_naming(mut model: Model, videos: &[(Sequence, Labels)], p: &RecipeParams, concepts: &[String], report: &mut RecipeReport) -> Result<Model, DescribeError> {
+    let t0 = std::time::Instant::now();
+    if p.classifier {
+        model = model.with_classifier(fit_classifier(videos, p, concepts)?)?;
+    }
+    if p.vocabulary {
+        model = model.with_vocabulary(fit_vocabulary(videos, p, concepts)?)?;
+    }
+    report.classifier_seconds = t0.elapsed().as_secs_f64();
+    Ok(model)
 }
 
 /// The L2 weight of the span classifier.
 pub const CLASSIFIER_LAMBDA: f64 = crate::classify::DEFAULT_LAMBDA;
 
-/// Fits the span classifier on the real videos of a recipe's input ([`RecipeParams`]'s
-/// layout: annotated, clip-labelled, extra): every block of consecutive annotated repetitions of
-/// one concept (its span from the first one's start to the last one's end), every whole
-/// annotated video of one concept, and every whole clip-labelled video, each also mirrored.
-/// Extra (synthesised) videos are left out.
-pub(crate) fn fit_classifier(
+/// The labelled spans the span classifier and the open vocabulary are fitted on, from the real
+/// videos of a recipe's input ([`RecipeParams`]'s layout: annotated, clip-labelled, extra):
+/// every block of consecutive annotated repetitions of one concept (its span from the first
+/// one's start to the last one's end), every whole annotated video of one concept, and every
+/// whole clip-labelled video, as (video, start, end, concept index). Extra (synthesised) videos
+/// are left out.
+pub(crate) fn labelled_spans(
     videos: &[(Sequence, Labels)],
     p: &RecipeParams,
     concepts: &[String],
-) -> Result<crate::classify::SpanClassifier, DescribeError> {
+) -> Result<Vec<(usize, usize, usize, usize)>, DescribeError> {
     let n_real = videos.len() - p.train_only;
     let n_ann = n_real - p.clip_labelled;
-    let mut samples: Vec<(Vec<f32>, usize)> = Vec::new();
+    let mut out = Vec::new();
     for (v, (seq, l)) in videos[..n_real].iter().enumerate() {
         let spans: Vec<(usize, usize, &str)> = if v < n_ann {
             let mut out: Vec<(usize, usize, &str)> = Vec::new();
@@ -620,22 +631,59 @@ pub(crate) fn fit_classifier(
         } else {
             vec![(0, seq.num_frames(), l.exercise.as_str())]
         };
-        if spans.is_empty() {
-            continue;
-        }
-        let mirrored = mirror(seq);
         for (a, b, c) in spans {
             let k = label_symbols(&[c.to_string()], concepts)?[0] - 1;
             let (a, b) = (a.min(seq.num_frames()), b.min(seq.num_frames()));
-            if b <= a {
-                continue;
+            if b > a {
+                out.push((v, a, b, k));
             }
-            samples.push((crate::classify::restored_span_features(seq, a, b)?, k));
-            samples.push((crate::classify::restored_span_features(&mirrored, a, b)?, k));
         }
+    }
+    Ok(out)
+}
+
+/// Fits the span classifier on [`labelled_spans`], each also mirrored, read with restored
+/// aspect ratios.
+pub(crate) fn fit_classifier(
+    videos: &[(Sequence, Labels)],
+    p: &RecipeParams,
+    concepts: &[String],
+) -> Result<crate::classify::SpanClassifier, DescribeError> {
+    let mut samples: Vec<(Vec<f32>, usize)> = Vec::new();
+    let spans = labelled_spans(videos, p, concepts)?;
+    let mut mirrored: Option<(usize, Sequence)> = None;
+    for (v, a, b, k) in spans {
+        let seq = &videos[v].0;
+        if mirrored.as_ref().map(|m| m.0) != Some(v) {
+            mirrored = Some((v, mirror(seq)));
+        }
+        let m = &mirrored.as_ref().expect("set above").1;
+        samples.push((crate::classify::restored_span_features(seq, a, b)?, k));
+        samples.push((crate::classify::restored_span_features(m, a, b)?, k));
     }
     let cls = crate::classify::SpanClassifier::fit(&samples, concepts.to_vec(), CLASSIFIER_LAMBDA)?;
     Ok(crate::classify::SpanClassifier { aspect_restored: true, ..cls })
+}
+
+/// Fits the open vocabulary ([`crate::vocab`]) on [`labelled_spans`], each also mirrored (a
+/// video's spans and their mirror images form one group).
+pub(crate) fn fit_vocabulary(
+    videos: &[(Sequence, Labels)],
+    p: &RecipeParams,
+    concepts: &[String],
+) -> Result<crate::vocab::Vocabulary, DescribeError> {
+    let mut samples: Vec<crate::vocab::Sample> = Vec::new();
+    let mut mirrored: Option<(usize, Sequence)> = None;
+    for (v, a, b, k) in labelled_spans(videos, p, concepts)? {
+        let seq = &videos[v].0;
+        if mirrored.as_ref().map(|m| m.0) != Some(v) {
+            mirrored = Some((v, mirror(seq)));
+        }
+        let m = &mirrored.as_ref().expect("set above").1;
+        samples.push((crate::vocab::Vocabulary::features(seq, a, b)?, k, v));
+        samples.push((crate::vocab::Vocabulary::features(m, a, b)?, k, v));
+    }
+    Ok(crate::vocab::Vocabulary::fit(&samples, concepts)?.0)
 }
 
 /// Self-training: force-align every fitting video to its transcript and keep the repetitions with

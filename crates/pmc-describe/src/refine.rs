@@ -400,6 +400,7 @@ mod tests {
             start_frame: spans[0].0,
             end_frame: spans[spans.len() - 1].1,
             repetitions: spans.iter().map(|&(s, e)| Repetition { start_frame: s, end_frame: e, score: 0.5 }).collect(),
+            confidence: None,
         }
     }
 

@@ -739,9 +739,9 @@ fn reported_program_groups_runs_of_one_concept() {
     let p = reported_program(&events);
     let r = |s: usize, e: usize| Repetition { start_frame: s, end_frame: e, score: 0.5 + s as f64 / 1000.0 };
     let want = vec![
-        Block { concept: "squat".into(), count: 2, start_frame: 0, end_frame: 62, repetitions: vec![r(0, 30), r(30, 62)] },
-        Block { concept: "jump_jack".into(), count: 2, start_frame: 100, end_frame: 240, repetitions: vec![r(100, 120), r(220, 240)] },
-        Block { concept: "squat".into(), count: 1, start_frame: 300, end_frame: 330, repetitions: vec![r(300, 330)] },
+        Block { concept: "squat".into(), count: 2, start_frame: 0, end_frame: 62, repetitions: vec![r(0, 30), r(30, 62)], confidence: None },
+        Block { concept: "jump_jack".into(), count: 2, start_frame: 100, end_frame: 240, repetitions: vec![r(100, 120), r(220, 240)], confidence: None },
+        Block { concept: "squat".into(), count: 1, start_frame: 300, end_frame: 330, repetitions: vec![r(300, 330)], confidence: None },
     ];
     assert_eq!(p, want);
     assert!(reported_program(&[]).is_empty());

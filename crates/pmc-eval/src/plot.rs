@@ -438,3 +438,58 @@ mod tests {
         assert!(out.is_dir());
     }
 }
+
+/// One bin of a reliability curve: the mean confidence of its items, the share of them that are
+/// positives (known), and how many there are.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReliabilityBin {
+    pub mean_confidence: f64,
+    pub positive_share: f64,
+    pub items: usize,
+}
+
+/// Draws a reliability curve (share of positives against mean confidence per bin, the diagonal
+/// of perfect calibration, the bins' item counts as labels) to a PNG, written to a temporary
+/// file beside `out` and renamed into place. Empty bins are skipped; no bin with items is an
+/// error and nothing is written.
+pub fn reliability_curve(bins: &[ReliabilityBin], title: &str, out: &Path) -> Result<()> {
+    let used: Vec<&ReliabilityBin> = bins.iter().filter(|b| b.items > 0 && b.mean_confidence.is_finite() && b.positive_share.is_finite()).collect();
+    if used.is_empty() {
+        return Err(Error::Input("reliability curve: no bin has items".into()));
+    }
+    let name = out.file_name().ok_or_else(|| Error::Input(format!("reliability curve: {} is not a file path", out.display())))?;
+    let dir = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let tmp = dir.join(format!(".{}.{}.tmp.png", name.to_string_lossy(), std::process::id()));
+    let draw = || -> Result<()> {
+        let root = BitMapBackend::new(&tmp, (640, 600)).into_drawing_area();
+        root.fill(&WHITE).map_err(pe)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 20))
+            .margin(16)
+            .x_label_area_size(48)
+            .y_label_area_size(56)
+            .build_cartesian_2d(0.0f64..1.0f64, 0.0f64..1.0f64)
+            .map_err(pe)?;
+        chart
+            .configure_mesh()
+            .x_desc("confidence (mean of the bin)")
+            .y_desc("share of blocks that are known")
+            .label_style(("sans-serif", 14))
+            .draw()
+            .map_err(pe)?;
+        chart.draw_series(LineSeries::new([(0.0, 0.0), (1.0, 1.0)], RGBColor(160, 160, 160).stroke_width(1))).map_err(pe)?.label("perfect calibration");
+        let pts: Vec<(f64, f64)> = used.iter().map(|b| (b.mean_confidence, b.positive_share)).collect();
+        chart.draw_series(LineSeries::new(pts.clone(), BLUE.stroke_width(2))).map_err(pe)?;
+        chart.draw_series(pts.iter().map(|&p| Circle::new(p, 4, BLUE.filled()))).map_err(pe)?;
+        chart
+            .draw_series(used.iter().map(|b| Text::new(format!("{}", b.items), (b.mean_confidence, (b.positive_share + 0.04).min(0.98)), ("sans-serif", 12).into_font())))
+            .map_err(pe)?;
+        root.present().map_err(pe)?;
+        Ok(())
+    };
+    let res = draw().and_then(|()| std::fs::rename(&tmp, out).map_err(|e| Error::Io(format!("plot: cannot write {}: {e}", out.display()))));
+    if res.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    res
+}

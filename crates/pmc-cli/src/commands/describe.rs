@@ -81,12 +81,20 @@ pub struct DescribeFlags {
     /// The count refinement without its phase step (the learnt phase counter raising counts).
     #[arg(long)]
     pub no_phase: bool,
+    /// Blocks whose confidence (how near their movement is to a concept of the model's open
+    /// vocabulary, 0-1) is under X are named `unknown` (and still counted); 0 never says unknown.
+    /// Default: the model's own threshold. No effect on a model without an open vocabulary.
+    #[arg(long, value_name = "X", value_parser = common::unit_interval)]
+    pub min_confidence: Option<f64>,
 }
 
 impl DescribeFlags {
     /// The describer these flags ask for.
     pub fn describer<'m>(&self, model: &'m Model) -> Describer<'m> {
-        let d = Describer::new(model).beam(self.beam);
+        let mut d = Describer::new(model).beam(self.beam);
+        if let Some(x) = self.min_confidence {
+            d = d.min_confidence(x);
+        }
         if self.no_refine {
             d.refinement(None)
         } else if self.no_phase {

@@ -3,7 +3,7 @@
 //! changed is synthesised.
 
 use super::common;
-use super::concepts::{load_library, load_model};
+use super::concepts::{library_for, load_model};
 use super::synthesize::read_program;
 use anyhow::{anyhow, Context as _, Result};
 use pmc_concepts::describe::description_from_labels;
@@ -32,7 +32,8 @@ pub struct Args {
     /// Use the input's annotated repetitions instead of describing it.
     #[arg(long)]
     pub use_labels: bool,
-    /// Concept library; default: the bundled models/default/concepts.json.
+    /// Concept library; default: DIR/concepts.json of --model DIR where it has one (as
+    /// `pmc concepts add` writes), else the bundled models/default/concepts.json.
     #[arg(long)]
     pub concepts: Option<PathBuf>,
     /// Description model directory; default: the bundled model.
@@ -94,7 +95,7 @@ pub fn run(a: Args) -> Result<()> {
     let inputs = [Some(a.input.as_path()), a.concepts.as_deref(), a.model.as_deref(), program_file];
     let outputs = super::synthesize::sequence_and_gif_outputs(inputs.into_iter().flatten(), &a.output, a.gif.as_deref())?;
     let named = |e: &dyn std::fmt::Display| anyhow!(outputs.message(e));
-    let lib = load_library(&a.concepts)?;
+    let lib = library_for(&a.concepts, &a.model)?;
     let names = lib.names();
     let ds = common::read(&a.input, a.format)?;
     let item = match &a.sequence {

@@ -19,6 +19,9 @@ pub struct Args {
 pub enum EvalCmd {
     /// Cross-validated description metrics (or one model's metrics with --model).
     Describe(DescribeArgs),
+    /// Open vocabulary, leave-one-concept-out: unknown detection (AUROC, reliability), counting
+    /// of unknown movement, teaching a left-out concept from 1 or 3 example clips.
+    Open(super::eval_open::OpenArgs),
     /// Synthesis metrics: FID / Acc / Div / MM over runs, controlled APE / AVE, baselines.
     Synthesis(super::eval_synthesis::SynthesisArgs),
     /// (Re)train the action classifier the synthesis metrics use as feature extractor.
@@ -126,6 +129,7 @@ pub struct DescribeArgs {
 pub fn run(a: Args) -> Result<()> {
     match a.cmd {
         EvalCmd::Describe(d) => run_describe(d),
+        EvalCmd::Open(o) => super::eval_open::run(o),
         EvalCmd::Synthesis(s) => super::eval_synthesis::run_synthesis(s),
         EvalCmd::TrainClassifier(t) => super::eval_synthesis::run_train(t),
         EvalCmd::Roundtrip(r) => super::roundtrip::run(r),

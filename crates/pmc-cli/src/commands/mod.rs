@@ -9,6 +9,7 @@ pub mod describe;
 pub mod live;
 pub mod eval;
 pub mod eval_synthesis;
+pub mod eval_open;
 pub mod train;
 pub mod render;
 pub mod simulate;

@@ -23,7 +23,8 @@ pub struct Args {
     /// Description model directory; default: the bundled model.
     #[arg(long)]
     pub model: Option<PathBuf>,
-    /// Concept library; default: the bundled one.
+    /// Concept library; default: DIR/concepts.json of --model DIR where it has one (as
+    /// `pmc concepts add` writes), else the bundled models/default/concepts.json.
     #[arg(long)]
     pub concepts: Option<PathBuf>,
     /// Pose model for videos and the live panel: lite, full or heavy.
@@ -41,7 +42,7 @@ pub fn config(a: &Args) -> Result<(pmc_serve::Config, tempfile::TempDir)> {
     anyhow::ensure!(a.jobs >= 1, "--jobs must be at least 1");
     anyhow::ensure!(a.max_upload_mb >= 1, "--max-upload-mb must be at least 1");
     let model: &'static pmc_describe::Model = Box::leak(Box::new(super::describe::load_model(&a.model)?));
-    let library = super::concepts::load_library(&a.concepts)?;
+    let library = super::concepts::library_for(&a.concepts, &a.model)?;
     let dir = tempfile::Builder::new().prefix("pmc-serve-samples-").tempdir().context("creating a directory for the samples")?;
     let video = dir.path().join("sports2d_box.webm");
     let keypoints = dir.path().join("sports2d_box_keypoints.json");

@@ -1,6 +1,6 @@
 //! `pmc synthesize`: motion from a program (`jump_jack x3; squat x2`), sampled from a concept library.
 
-use super::concepts::load_library;
+use super::concepts::library_for;
 use anyhow::{anyhow, Context as _, Result};
 use pmc_concepts::synth::OutRepetition;
 use pmc_concepts::{max_frame_step, synthesize, Program, SynthOptions};
@@ -10,12 +10,16 @@ use pmc_render::{segments_by_label, write_gif_with_progress, RenderOptions, Scen
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args)]
-#[command(after_help = "Examples:\n  pmc synthesize 'jump_jack x3; squat x2' -o out.npy --gif out.gif\n  pmc synthesize 'squat x5' --seed 7 --cov-f 0.05 -o squats.json\n  pmc describe real.json --json > real.described.json && pmc synthesize 'squat x4' --timing-from real.described.json -o s.npy\n\nPROGRAM is text (`a x2; b`, `x` or `×`, `;` or `,`) or its JSON form {\"blocks\": [{\"concept\": \"a\", \"count\": 2}]}; a path to a file holding either is read too.")]
+#[command(after_help = "Examples:\n  pmc synthesize 'jump_jack x3; squat x2' -o out.npy --gif out.gif\n  pmc synthesize 'squat x5' --seed 7 --cov-f 0.05 -o squats.json\n  pmc synthesize 'lunge x3' --model models/taught -o lunges.npy   # the library of a `pmc concepts add` model\n  pmc describe real.json --json > real.described.json && pmc synthesize 'squat x4' --timing-from real.described.json -o s.npy\n\nPROGRAM is text (`a x2; b`, `x` or `×`, `;` or `,`) or its JSON form {\"blocks\": [{\"concept\": \"a\", \"count\": 2}]}; a path to a file holding either is read too.")]
 pub struct Args {
     pub program: String,
     /// Concept library; default: the bundled models/default/concepts.json.
     #[arg(long)]
     pub concepts: Option<PathBuf>,
+    /// The concept library of a model directory, DIR/concepts.json (such as `pmc concepts add`
+    /// writes beside the model it taught).
+    #[arg(long, value_name = "DIR", conflicts_with = "concepts")]
+    pub model: Option<PathBuf>,
     /// Seed of the sampled repetitions (same seed, same output).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -161,9 +165,15 @@ pub fn sequence_and_gif_outputs<'a>(
 
 pub fn run(a: Args) -> Result<()> {
     let program_file = Path::new(&a.program);
-    let inputs = [a.concepts.as_deref(), a.timing_from.as_deref(), program_file.is_file().then_some(program_file)];
+    let model_lib = a.model.as_ref().map(|d| d.join("concepts.json"));
+    if let (Some(dir), Some(p)) = (&a.model, &model_lib) {
+        if !p.is_file() {
+            return Err(anyhow!("{}: no concepts.json in this model directory (give the library with --concepts)", dir.display()));
+        }
+    }
+    let inputs = [a.concepts.as_deref(), model_lib.as_deref(), a.timing_from.as_deref(), program_file.is_file().then_some(program_file)];
     let outputs = sequence_and_gif_outputs(inputs.into_iter().flatten(), &a.output, a.gif.as_deref())?;
-    let lib = load_library(&a.concepts)?;
+    let lib = library_for(&a.concepts, &a.model)?;
     let program = read_program(&a.program, &lib.names())?;
     let timing = a.timing_from.as_deref().map(read_timing).transpose()?;
     // Refused before any sampling: an estimate from the mean durations, then (below) the exact

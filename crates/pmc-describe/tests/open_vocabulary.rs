@@ -1,0 +1,107 @@
+//! The open vocabulary end to end on simulated data (release mode): a tiny model trained on three
+//! exercises calls a fourth it never saw `unknown` and still counts it; taught from one clip of
+//! it, it names the others; bad examples are refused.
+
+use pmc_describe::metrics::majority;
+use pmc_describe::model::Context;
+use pmc_describe::open::teach;
+use pmc_describe::recipe::{train_recipe, Augment, RecipeParams};
+use pmc_describe::train::TrainParams;
+use pmc_describe::vocab::UNKNOWN;
+use pmc_describe::{features, Describer};
+use pmc_motion::{Labels, Sequence};
+use pmc_sim::{simulate_dataset, SimConfig};
+
+fn prepared(exercises: &[&str], n: usize, seed: u64) -> Vec<(Sequence, Labels)> {
+    let cfg = SimConfig {
+        exercises: exercises.iter().map(|s| s.to_string()).collect(),
+        reps: [3, 7],
+        rep_seconds: [0.8, 1.6],
+        multi_fraction: 0.0,
+        ..SimConfig::default()
+    };
+    let ds = simulate_dataset(n, &cfg, seed).unwrap();
+    ds.items
+        .iter()
+        .map(|it| {
+            let mut l = it.labels.clone().unwrap();
+            l.exercise = l.cycle_types[0].clone();
+            (features::prepare(&it.sequence).unwrap(), l)
+        })
+        .collect()
+}
+
+#[test]
+fn an_exercise_the_model_never_saw_is_unknown_counted_and_can_be_taught_from_one_clip() {
+    let known = ["jump_jack", "squat", "front_raise"];
+    let train = prepared(&known, 30, 11);
+    let test = prepared(&known, 12, 12);
+    let lunges = prepared(&["lunge"], 8, 13);
+    let concepts: Vec<String> = known.iter().map(|s| s.to_string()).collect();
+    let p = RecipeParams {
+        ws: 5,
+        hidden: 32,
+        context: Context::Attention,
+        augment: Augment { stretches: vec![0.8, 1.25], mirror: true, crops_per_video: 3, mixes: 20, ..Augment::default() },
+        train: TrainParams { max_epochs: 25, patience: 8, lr: 3e-3, dropout: 0.1, feature_noise: 0.05, select_by_ned: true, ..TrainParams::default() },
+        ..RecipeParams::default()
+    };
+    let (mut model, _) = train_recipe(&train, None, &concepts, &p, &mut |_, _| {}).unwrap();
+    let vocab = model.vocabulary().expect("the recipe fits a vocabulary").clone();
+    assert_eq!(vocab.prototypes.iter().map(|p| p.concept.as_str()).collect::<Vec<_>>(), known);
+    let d = Describer::new(&model);
+    for (s, l) in test.iter().chain(&lunges) {
+        let x = d.describe_prepared(s).unwrap();
+        let x0 = Describer::new(&model).min_confidence(0.0).describe_prepared(s).unwrap();
+        eprintln!("{} x{}: {} | {} | {:?} thr {:.3}", l.exercise, l.count, x.program_text(None), x0.program_text(None), x.program.iter().map(|b| b.confidence).collect::<Vec<_>>(), vocab.min_confidence);
+    }
+    // Known exercises keep their names.
+    let named = test.iter().filter(|(s, l)| majority(&d.describe_prepared(s).unwrap().tokens()) == Some(l.exercise.clone())).count();
+    assert!(named >= 10, "known exercises named right on {named}/12");
+    // Lunges are unknown, and counted.
+    let (mut unknown, mut counted) = (0, 0);
+    for (s, l) in &lunges {
+        let desc = d.describe_prepared(s).unwrap();
+        assert!(desc.program.iter().all(|b| b.confidence.is_some_and(|c| (0.0..=1.0).contains(&c))));
+        unknown += usize::from(majority(&desc.tokens()).as_deref() == Some(UNKNOWN));
+        counted += usize::from((desc.tokens().len() as i64 - l.count as i64).abs() <= 1);
+    }
+    assert!(unknown >= 6, "lunges called unknown: {unknown}/8");
+    assert!(counted >= 5, "lunges counted within one: {counted}/8");
+    // With no threshold nothing is unknown.
+    let d0 = Describer::new(&model).min_confidence(0.0);
+    assert!(lunges.iter().all(|(s, _)| !d0.describe_prepared(s).unwrap().tokens().iter().any(|t| t == UNKNOWN)));
+    // Taught from one lunge, the other lunges are named lunge and the known ones keep their names.
+    let (taught, descs) = teach(&Describer::new(&model), "lunge", &[&lunges[0].0]).unwrap();
+    assert!(!descs[0].program.is_empty());
+    model.config.vocabulary = Some(taught);
+    let d = Describer::new(&model);
+    let right = lunges[1..].iter().filter(|(s, _)| majority(&d.describe_prepared(s).unwrap().tokens()).as_deref() == Some("lunge")).count();
+    assert!(right >= 6, "taught lunges named on {right}/7");
+    let still_named = test.iter().filter(|(s, l)| majority(&d.describe_prepared(s).unwrap().tokens()) == Some(l.exercise.clone())).count();
+    assert!(still_named + 1 >= named, "known named {still_named}/12 after teaching, {named} before");
+    // The taught concept survives saving.
+    let dir = std::env::temp_dir().join(format!("pmc-open-{}", std::process::id()));
+    model.save_dir(&dir).unwrap();
+    let back = pmc_describe::Model::load_dir(&dir).unwrap();
+    assert!(back.vocabulary().unwrap().prototype("lunge").is_some_and(|p| p.taught));
+    std::fs::remove_dir_all(&dir).ok();
+    // Bad examples: a name it knows, a reserved or invalid name, too short, no repetition.
+    let d = Describer::new(&model);
+    let e = |r: Result<_, pmc_describe::DescribeError>| r.map(|_: (pmc_describe::vocab::Vocabulary, Vec<pmc_describe::Description>)| ()).unwrap_err().to_string();
+    assert!(e(teach(&d, "lunge", &[&lunges[1].0])).contains("already knows"));
+    assert!(e(teach(&d, "squat", &[&lunges[1].0])).contains("already knows"));
+    assert!(e(teach(&d, UNKNOWN, &[&lunges[1].0])).contains("reserved"));
+    assert!(e(teach(&d, "Side-Lunge", &[&lunges[1].0])).contains("not a valid concept name"));
+    let short = lunges[1].0.slice(0, 20);
+    assert!(e(teach(&d, "side_lunge", &[&short])).contains("too short"));
+    let still = Sequence::new(
+        short.layout(),
+        (0..90).flat_map(|_| (0..short.num_joints()).map(|j| short.get(0, j))).collect(),
+        vec![1.0; 90 * short.num_joints()],
+        short.space,
+    )
+    .unwrap();
+    let msg = e(teach(&d, "side_lunge", &[&still]));
+    assert!(msg.contains("no repetition found"), "{msg}");
+}
