@@ -223,8 +223,9 @@ impl<'m> Describer<'m> {
             _ => d,
         };
         match (self.model.vocabulary(), self.confidence_threshold()) {
-            (Some(v), Some(t)) => open_blocks(v, prep, d, t),
-            _ => Ok(d),
+            (Some(v), Some(t)) => open_blocks(self.model, v, prep, units, &logits, d, t),
+            // Naming scores are not calibrated confidences: without a vocabulary, none.
+            _ => Ok(Description { program: d.program.into_iter().map(|b| Block { confidence: None, ..b }).collect(), ..d }),
         }
     }
 
@@ -377,19 +378,11 @@ fn name_blocks(
     let spans = territories(&d.program, prep.num_frames());
     let mut program: Vec<Block> = Vec::with_capacity(d.program.len());
     for (mut b, (ta, tb)) in d.program.into_iter().zip(spans) {
-        // Units whose middle lies in the block (at least the one holding its first frame).
-        let mid = |u: &Unit| (u.start_frame + u.end_frame) / 2;
-        let inside: Vec<usize> = (0..units.len()).filter(|&i| (b.start_frame..b.end_frame).contains(&mid(&units[i]))).collect();
-        let (i0, i1) = match (inside.first(), inside.last()) {
-            (Some(&a), Some(&z)) => (a, z),
-            _ => {
-                let i = units.iter().position(|u| u.end_frame > b.start_frame).unwrap_or(units.len() - 1);
-                (i, i)
-            }
-        };
+        let (i0, i1) = block_units(units, &b);
         let p_net = net_distribution(&post, n_c, 2 * i0..(2 * i1).min(t_n.saturating_sub(1)) + 1);
-        let (best, _) = best_of_both(&p_net, &cls.read(prep, ta, tb)?);
+        let (best, score) = best_of_both(&p_net, &cls.read(prep, ta, tb)?);
         b.concept = model.config.concepts[best].clone();
+        b.confidence = Some(score);
         push_joined(&mut program, b);
     }
     Ok(Description { program, ..d })
@@ -421,29 +414,69 @@ pub(crate) fn territories(program: &[Block], t_frames: usize) -> Vec<(usize, usi
         .collect()
 }
 
-/// Judges each block of a description with the model's open vocabulary ([`crate::vocab`]) over
-/// its territory: the block gets the confidence that its movement is of a known concept; under
-/// `min_confidence` it is [`crate::vocab::UNKNOWN`], else when the nearest prototype is a taught
-/// concept it takes that name (the network cannot name taught concepts); neighbouring blocks
-/// that now name the same concept are joined. Counts and spans are unchanged.
-fn open_blocks(vocab: &crate::vocab::Vocabulary, prep: &Sequence, d: Description, min_confidence: f64) -> Result<Description, DescribeError> {
+/// Judges each block of a description with the model's open vocabulary ([`crate::vocab`]):
+/// its confidence that the movement is of a known concept is
+/// [`crate::vocab::Vocabulary::score_confidence`] of its naming score (the mean of the network's
+/// and the span classifier's probability of the concept, as [`name_blocks`] left it in
+/// `confidence`; for a model without a classifier, the network's probability over the block's
+/// lattice rows); under `min_confidence` the block is [`crate::vocab::UNKNOWN`]. Where the
+/// vocabulary has taught concepts, a block whose features over its territory are nearest to a
+/// taught prototype, by a margin ([`crate::vocab::Vocabulary::taught_name`]), takes that name
+/// (the network cannot name taught concepts) and the distance confidence. Neighbouring blocks that now name the same concept are joined. Counts and spans
+/// are unchanged.
+fn open_blocks(
+    model: &Model,
+    vocab: &crate::vocab::Vocabulary,
+    prep: &Sequence,
+    units: &[Unit],
+    logits: &[(Vec<f32>, usize, usize)],
+    d: Description,
+    min_confidence: f64,
+) -> Result<Description, DescribeError> {
     if d.program.is_empty() {
         return Ok(d);
     }
     let spans = territories(&d.program, prep.num_frames());
+    let n_c = model.config.concepts.len();
+    let post = d.program.iter().any(|b| b.confidence.is_none()).then(|| summed_posteriors(logits));
     let mut program: Vec<Block> = Vec::with_capacity(d.program.len());
     for (mut b, (ta, tb)) in d.program.into_iter().zip(spans) {
-        let j = vocab.judge(&crate::vocab::Vocabulary::features(prep, ta, tb)?)?;
-        b.confidence = Some(j.confidence);
-        let nearest = &vocab.prototypes[j.nearest];
-        if j.confidence < min_confidence {
-            b.concept = crate::vocab::UNKNOWN.to_string();
-        } else if nearest.taught {
-            b.concept = nearest.concept.clone();
+        let score = match (b.confidence, &post) {
+            (Some(s), _) => s,
+            (None, Some((post, t_n))) => {
+                let (i0, i1) = block_units(units, &b);
+                let p_net = net_distribution(post, n_c, 2 * i0..(2 * i1).min(t_n.saturating_sub(1)) + 1);
+                model.config.concepts.iter().position(|c| *c == b.concept).map_or(0.0, |k| p_net[k])
+            }
+            (None, None) => 0.0,
+        };
+        b.confidence = Some(vocab.score_confidence(score));
+        let taught = if vocab.has_taught() { vocab.taught_name(&crate::vocab::Vocabulary::features(prep, ta, tb)?)? } else { None };
+        match taught {
+            Some((name, c)) => {
+                b.concept = name;
+                b.confidence = Some(c);
+            }
+            None if b.confidence.is_some_and(|c| c < min_confidence) => b.concept = crate::vocab::UNKNOWN.to_string(),
+            None => {}
         }
         push_joined(&mut program, b);
     }
     Ok(Description { program, ..d })
+}
+
+/// The first and last unit whose middle lies in a block (at least the one holding its first
+/// frame).
+fn block_units(units: &[Unit], b: &Block) -> (usize, usize) {
+    let mid = |u: &Unit| (u.start_frame + u.end_frame) / 2;
+    let inside: Vec<usize> = (0..units.len()).filter(|&i| (b.start_frame..b.end_frame).contains(&mid(&units[i]))).collect();
+    match (inside.first(), inside.last()) {
+        (Some(&a), Some(&z)) => (a, z),
+        _ => {
+            let i = units.iter().position(|u| u.end_frame > b.start_frame).unwrap_or(units.len() - 1);
+            (i, i)
+        }
+    }
 }
 
 /// Posteriors (row-major T x V) of the members' logits, summed over the members; and T.
@@ -527,6 +560,7 @@ fn name_whole(
     let mut program = aligned_blocks(model, units, (z, *t, *w), &[best + 1])?;
     for b in &mut program {
         b.repetitions.iter_mut().for_each(|r| r.score = score);
+        b.confidence = Some(score);
     }
     Ok(Description { program, ..d })
 }

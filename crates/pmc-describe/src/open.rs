@@ -271,6 +271,18 @@ fn summarise(records: &[Record], teach_rows: &[serde_json::Value], thresholds: &
     let other_auroc = serde_json::json!({"network_score": score_auroc(&|s| s.0), "classifier_max_probability": score_auroc(&|s| s.1)});
     let pos: Vec<f64> = blocks.iter().filter(|b| b.0).map(|b| b.1).collect();
     let neg: Vec<f64> = blocks.iter().filter(|b| !b.0).map(|b| b.1).collect();
+    // The calibration these blocks ask for, on the logit of their confidence (equal priors), and
+    // the known blocks' 5% quantile under it: what `vocab::SCORE_CALIBRATION` and
+    // `vocab::DEFAULT_MIN_CONFIDENCE` are set from.
+    let logit = |c: f64| {
+        let c = c.clamp(1e-6, 1.0 - 1e-6);
+        (c / (1.0 - c)).ln()
+    };
+    let refit = crate::vocab::fit_logistic_on(&pos.iter().map(|&c| logit(c)).collect::<Vec<_>>(), &neg.iter().map(|&c| logit(c)).collect::<Vec<_>>());
+    let mut sorted = pos.clone();
+    sorted.sort_by(|a, b| a.total_cmp(b));
+    let q05 = sorted.get(((sorted.len() as f64 - 1.0) * 0.05).floor().max(0.0) as usize).copied().unwrap_or(f64::NAN);
+    let q05_refit = 1.0 / (1.0 + (-(refit[0] + refit[1] * logit(q05))).exp());
     let share = |v: &[&(bool, f64, bool)]| v.iter().filter(|b| b.2).count() as f64 / v.len().max(1) as f64;
     let kb: Vec<&(bool, f64, bool)> = blocks.iter().filter(|b| b.0).collect();
     let ub: Vec<&(bool, f64, bool)> = blocks.iter().filter(|b| !b.0).collect();
@@ -329,7 +341,8 @@ fn summarise(records: &[Record], teach_rows: &[serde_json::Value], thresholds: &
         "protocol": "leave-one-concept-out: per concept a model trained on the other concepts' videos (test_fraction of each held out as known test videos) describes those, the left-out concept's videos and the extra unknown sequences; blocks scored by the vocabulary's confidence",
         "options": {"seed": o.seed, "test_fraction": o.test_fraction, "teach_k": o.teach_k, "draws": o.draws},
         "blocks": {"known": pos.len(), "unknown": neg.len(), "auroc": auroc(&pos, &neg),
-            "known_called_unknown": share(&kb), "unknown_flagged": share(&ub), "auroc_of_other_scores": other_auroc},
+            "known_called_unknown": share(&kb), "unknown_flagged": share(&ub), "auroc_of_other_scores": other_auroc,
+            "refit_calibration_on_logit_confidence": refit, "known_q05": q05, "known_q05_refit": q05_refit},
         "videos": {"known": known_videos.len(), "unknown": records.len() - known_videos.len(), "auroc": auroc(&vpos, &vneg),
             "known_accuracy": known_acc, "known_called_unknown": known_unknown, "unknown_flagged": flagged_videos},
         "unknown_counting": {"videos": unknown_videos.len(), "mae": mae, "obo": obo},

@@ -279,7 +279,8 @@ pub struct RecipeParams {
     /// (once for a committee).
     pub classifier: bool,
     /// Also fit the open vocabulary ([`crate::vocab`], [`ModelConfig::vocabulary`]) on the same
-    /// spans as the span classifier (once for a committee).
+    /// spans as the span classifier (once for a committee), where there are three concepts at
+    /// least (its calibration leaves each out in turn).
     pub vocabulary: bool,
 }
 
@@ -591,7 +592,8 @@ fn attach_naming(mut model: Model, videos: &[(Sequence, Labels)], p: &RecipePara
     if p.classifier {
         model = model.with_classifier(fit_classifier(videos, p, concepts)?)?;
     }
-    if p.vocabulary {
+    // A vocabulary's calibration needs a concept left out with two others kept.
+    if p.vocabulary && concepts.len() >= 3 {
         model = model.with_vocabulary(fit_vocabulary(videos, p, concepts)?)?;
     }
     report.classifier_seconds = t0.elapsed().as_secs_f64();
@@ -607,7 +609,7 @@ pub const CLASSIFIER_LAMBDA: f64 = crate::classify::DEFAULT_LAMBDA;
 /// one's start to the last one's end), every whole annotated video of one concept, and every
 /// whole clip-labelled video, as (video, start, end, concept index). Extra (synthesised) videos
 /// are left out.
-pub(crate) fn labelled_spans(
+pub fn labelled_spans(
     videos: &[(Sequence, Labels)],
     p: &RecipeParams,
     concepts: &[String],
@@ -644,7 +646,7 @@ pub(crate) fn labelled_spans(
 
 /// Fits the span classifier on [`labelled_spans`], each also mirrored, read with restored
 /// aspect ratios.
-pub(crate) fn fit_classifier(
+pub fn fit_classifier(
     videos: &[(Sequence, Labels)],
     p: &RecipeParams,
     concepts: &[String],
@@ -666,8 +668,9 @@ pub(crate) fn fit_classifier(
 }
 
 /// Fits the open vocabulary ([`crate::vocab`]) on [`labelled_spans`], each also mirrored (a
-/// video's spans and their mirror images form one group).
-pub(crate) fn fit_vocabulary(
+/// video's spans and their mirror images form one group), with the score calibration of a
+/// model with (`p.classifier`) or without a span classifier.
+pub fn fit_vocabulary(
     videos: &[(Sequence, Labels)],
     p: &RecipeParams,
     concepts: &[String],
@@ -683,7 +686,13 @@ pub(crate) fn fit_vocabulary(
         samples.push((crate::vocab::Vocabulary::features(seq, a, b)?, k, v));
         samples.push((crate::vocab::Vocabulary::features(m, a, b)?, k, v));
     }
-    Ok(crate::vocab::Vocabulary::fit(&samples, concepts)?.0)
+    let mut v = crate::vocab::Vocabulary::fit(&samples, concepts)?.0;
+    // Blocks of a model without a span classifier are scored by the network alone.
+    if !p.classifier {
+        v.score_calibration = crate::vocab::NETWORK_SCORE_CALIBRATION;
+        v.min_confidence = crate::vocab::NETWORK_MIN_CONFIDENCE;
+    }
+    Ok(v)
 }
 
 /// Self-training: force-align every fitting video to its transcript and keep the repetitions with

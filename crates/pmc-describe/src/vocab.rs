@@ -1,29 +1,32 @@
-//! Open vocabulary: how well a described block's movement matches each concept the model knows,
-//! so that a block matching none is called [`UNKNOWN`] (and still counted), and new concepts can
-//! be taught from one or a few example clips without retraining the network.
+//! Open vocabulary: how sure the describer is that a block's movement is a concept the model
+//! knows, so that a block matching none is called [`UNKNOWN`] (and still counted), and new
+//! concepts taught from one or a few example clips without retraining the network.
 //!
-//! * Features ([`Vocabulary::features`]): the phase-free summaries of a span
-//!   ([`crate::classify::SpanFeatures`] `stats+speed+corr`: where each joint is, how far and how
-//!   fast it travels, which joints move together), read with each frame's width restored by its
-//!   re-estimated aspect ratio. Phase-free because a block's span holds any number of
-//!   repetitions, starting at any phase.
-//! * Space: the features standardised, projected on their first [`DIMS`] principal directions
-//!   and whitened by the pooled within-concept covariance there (shrunk by [`SHRINK`] towards its
-//!   mean variance); the whole map is one matrix ([`Vocabulary::projection`]). A concept is its
-//!   prototype, the mean of its samples in that space; the distance of a block to a concept is
-//!   the squared Euclidean distance to the prototype over [`DIMS`] (about 1 for a sample of the
-//!   concept). A taught concept is a prototype like any other.
-//! * Confidence ([`Vocabulary::confidence`]): `1 / (1 + exp(-(a + b ln d)))` of the distance to
-//!   the nearest prototype, fitted by logistic regression (slope penalised, [`RIDGE`]) on
-//!   distances of training samples the space was fitted without: known ones ([`CAL_FOLDS`] folds
-//!   over videos, each against the space and prototypes of the others) and unknown ones (each
-//!   concept's samples against the space and prototypes fitted without that concept), the two
-//!   kinds weighted equally. It is the probability that the block is of a known concept, for
-//!   equal priors; `pmc eval open` measures how well it is calibrated on concepts truly left out
-//!   of training, network included.
-//! * Default threshold ([`Vocabulary::min_confidence`]): the confidence at the 1 -
-//!   [`KNOWN_QUANTILE`] quantile of the cross-fitted known distances: about that share of known
-//!   blocks is called unknown where the held-out distances are like the cross-fitted ones.
+//! * Unknown ([`Vocabulary::score_confidence`]): a block's confidence is a logistic function of
+//!   the logit of its naming score (the mean of the network's and the span classifier's
+//!   probability of the concept it names; the network's alone in a model without a classifier),
+//!   with coefficients and a default threshold ([`Vocabulary::min_confidence`]) measured by
+//!   leaving each concept out of training in turn (`pmc eval open`, [`SCORE_CALIBRATION`],
+//!   [`DEFAULT_MIN_CONFIDENCE`]): the probability that the block is of a known concept for equal
+//!   priors, and a threshold under which about 5% of known blocks fall. Measured there, the
+//!   naming score told left-out concepts from known ones far better (block AUROC 0.79) than the
+//!   distance to the prototypes below (0.54), which serve teaching.
+//! * Prototypes (teaching): the phase-free summaries of a span ([`FEATURES`]:
+//!   [`crate::classify::SpanFeatures`] `stats+speed+corr`, read with each frame's width restored
+//!   by its re-estimated aspect ratio; phase-free because a block's span holds any number of
+//!   repetitions, starting at any phase), standardised, projected on their first [`DIMS`]
+//!   principal directions and whitened by the pooled within-concept covariance there (shrunk by
+//!   [`SHRINK`] towards its mean variance); the whole map is one matrix
+//!   ([`Vocabulary::projection`]). A concept is its prototype, the mean of its samples in that
+//!   space; the distance of a block to a concept is the squared Euclidean distance over the
+//!   dimensions (about 1 for a sample of the concept). A taught concept is a prototype made from
+//!   its examples ([`Vocabulary::teach`]); a block takes its name when it is the nearest
+//!   prototype by a margin ([`TAUGHT_RATIO`]).
+//! * Distance confidence ([`Vocabulary::confidence`], the confidence of a taught block):
+//!   `1 / (1 + exp(-(a + b ln d)))`, fitted by logistic regression (slope penalised, [`RIDGE`])
+//!   on distances of training samples the space was fitted without: known ones ([`CAL_FOLDS`]
+//!   folds over videos) and unknown ones (each concept against a space fitted without it), the
+//!   two kinds weighted equally.
 //!
 //! Deterministic: the fit is a function of the samples and their order (the principal directions
 //! by subspace iteration from a fixed ChaCha8 start).
@@ -42,11 +45,25 @@ pub const FEATURES: SpanFeatures = SpanFeatures { positions: false, steps: false
 /// Dimensions of the whitened space (fewer when there are fewer samples).
 pub const DIMS: usize = 24;
 /// Shrinkage of the within-concept covariance towards its mean variance.
-pub const SHRINK: f64 = 0.1;
-/// Quantile of the known training samples' confidences taken as the default threshold.
-pub const KNOWN_QUANTILE: f64 = 0.03;
+pub const SHRINK: f64 = 0.5;
+/// A block takes a taught concept's name when that prototype is the nearest and at most this
+/// fraction of the distance to the nearest learnt one.
+pub const TAUGHT_RATIO: f64 = 0.5;
 /// Subspace iterations of the principal directions.
 const ITERATIONS: usize = 60;
+/// (a, b) of [`Vocabulary::score_confidence`]: the logistic fit (equal priors) of known against
+/// unknown blocks on the logit of their naming score, leave-one-concept-out on repcount_dev
+/// (`pmc eval open ../shared/data/repcount_dev --committee 1 --seed 0` with a = 0, b = 1:
+/// `blocks.refit_calibration_on_logit_confidence`; docs/results.md, "Open vocabulary").
+pub const SCORE_CALIBRATION: [f64; 2] = [-0.563, 0.478];
+/// The default threshold on [`Vocabulary::score_confidence`]: the same run's known blocks' 5%
+/// quantile (`blocks.known_q05_refit`), so about 5% of known blocks are called unknown.
+pub const DEFAULT_MIN_CONFIDENCE: f64 = 0.324;
+/// [`SCORE_CALIBRATION`] for models without a span classifier, whose naming score is the
+/// network's probability alone (`pmc eval open ... --no-classifier`, same run otherwise).
+pub const NETWORK_SCORE_CALIBRATION: [f64; 2] = [0.0, 1.0];
+/// [`DEFAULT_MIN_CONFIDENCE`] for models without a span classifier.
+pub const NETWORK_MIN_CONFIDENCE: f64 = 0.0;
 /// Folds over videos of the known samples' calibration distances.
 pub const CAL_FOLDS: usize = 5;
 /// L2 weight on the calibration's slope (ln distance standardised).
@@ -90,6 +107,9 @@ pub struct Vocabulary {
     pub prototypes: Vec<Prototype>,
     /// (a, b) of the confidence `1 / (1 + exp(-(a + b ln d)))`.
     pub calibration: [f64; 2],
+    /// (a, b) of a block's confidence from its naming score s (the describer's probability of
+    /// the concept it names): `1 / (1 + exp(-(a + b logit s)))`.
+    pub score_calibration: [f64; 2],
     /// Blocks with a lower confidence are unknown (by default; `Describer::min_confidence`).
     pub min_confidence: f64,
 }
@@ -103,6 +123,8 @@ pub struct Judgement {
     pub distance: f64,
     /// The confidence that the block is of a known concept.
     pub confidence: f64,
+    /// The distance to the nearest learnt (not taught) prototype.
+    pub nearest_learnt: f64,
 }
 
 /// How a fit went (the training samples' own figures).
@@ -181,12 +203,6 @@ impl Vocabulary {
             return Err(DescribeError::Input("vocabulary: too few videos or concepts to calibrate on (three concepts of two videos each at least)".into()));
         }
         v.calibration = fit_logistic(&known, &other);
-        let known_sorted = {
-            let mut k = known.clone();
-            k.sort_by(|a, b| a.total_cmp(b));
-            k
-        };
-        v.min_confidence = v.confidence(quantile(&known_sorted, 1.0 - KNOWN_QUANTILE));
         let kc: Vec<f64> = known.iter().map(|&x| v.confidence(x)).collect();
         let oc: Vec<f64> = other.iter().map(|&x| v.confidence(x)).collect();
         let summary = FitSummary {
@@ -242,11 +258,33 @@ impl Vocabulary {
         sigmoid(self.calibration[0] + self.calibration[1] * d.max(1e-12).ln())
     }
 
+    /// The confidence that a block is of a known concept from its naming score s in [0, 1] (see
+    /// [`Vocabulary::score_calibration`]).
+    pub fn score_confidence(&self, s: f64) -> f64 {
+        let s = if s.is_nan() { 0.5 } else { s.clamp(1e-6, 1.0 - 1e-6) };
+        sigmoid(self.score_calibration[0] + self.score_calibration[1] * (s / (1.0 - s)).ln())
+    }
+
+    /// Whether any concept was taught.
+    pub fn has_taught(&self) -> bool {
+        self.prototypes.iter().any(|p| p.taught)
+    }
+
     /// The nearest prototype of a feature vector, its distance and the confidence.
     pub fn judge(&self, feats: &[f32]) -> Result<Judgement, DescribeError> {
         let dist = self.distances(&self.embed(feats)?);
         let nearest = (1..dist.len()).fold(0, |a, k| if dist[k] < dist[a] { k } else { a });
-        Ok(Judgement { nearest, distance: dist[nearest], confidence: self.confidence(dist[nearest]) })
+        let nearest_learnt = dist.iter().zip(&self.prototypes).filter(|(_, p)| !p.taught).map(|(d, _)| *d).fold(f64::INFINITY, f64::min);
+        Ok(Judgement { nearest, distance: dist[nearest], confidence: self.confidence(dist[nearest]), nearest_learnt })
+    }
+
+    /// The taught concept a block of these features takes, with its distance confidence: where
+    /// the nearest prototype is taught and at most [`TAUGHT_RATIO`] of the distance to the
+    /// nearest learnt one.
+    pub fn taught_name(&self, feats: &[f32]) -> Result<Option<(String, f64)>, DescribeError> {
+        let j = self.judge(feats)?;
+        let p = &self.prototypes[j.nearest];
+        Ok((p.taught && j.distance <= TAUGHT_RATIO * j.nearest_learnt).then(|| (p.concept.clone(), j.confidence)))
     }
 
     /// The prototype of a concept, by name.
@@ -295,7 +333,10 @@ impl Vocabulary {
             return bad("duplicate or reserved concept names".into());
         }
         let values = self.mean.iter().chain(&self.std).chain(&self.projection).chain(self.prototypes.iter().flat_map(|p| &p.mean));
-        if values.clone().any(|v| !v.is_finite()) || self.calibration.iter().any(|v| !v.is_finite()) || !self.min_confidence.is_finite() {
+        if values.clone().any(|v| !v.is_finite())
+            || self.calibration.iter().chain(&self.score_calibration).any(|v| !v.is_finite())
+            || !self.min_confidence.is_finite()
+        {
             return bad("non-finite values".into());
         }
         if self.std.iter().any(|&s| s <= 0.0) {
@@ -399,7 +440,8 @@ fn fit_space(samples: &[Sample], concepts: &[String], fp: FitParams) -> Result<V
         projection,
         prototypes,
         calibration: [0.0, -1.0],
-        min_confidence: 0.0,
+        score_calibration: SCORE_CALIBRATION,
+        min_confidence: DEFAULT_MIN_CONFIDENCE,
     })
 }
 
@@ -447,7 +489,16 @@ pub fn auroc(pos: &[f64], neg: &[f64]) -> f64 {
 /// and held-out blocks, which lie farther than any training sample, a graded confidence).
 /// Newton's method from (0, 0); returns (a, b) on the unstandardised ln d.
 fn fit_logistic(known: &[f64], other: &[f64]) -> [f64; 2] {
-    let ln: Vec<f64> = known.iter().chain(other).map(|d| d.max(1e-12).ln()).collect();
+    let ln = |v: &[f64]| -> Vec<f64> { v.iter().map(|d| d.max(1e-12).ln()).collect() };
+    fit_logistic_on(&ln(known), &ln(other))
+}
+
+/// Logistic regression of positives against negatives on one value x, each kind weighing half, x
+/// standardised, the slope penalised by [`RIDGE`]; returns (a, b) of `1 / (1 + exp(-(a + b x)))`
+/// on the unstandardised x.
+pub fn fit_logistic_on(pos: &[f64], neg: &[f64]) -> [f64; 2] {
+    let (known, other) = (pos, neg);
+    let ln: Vec<f64> = known.iter().chain(other).copied().collect();
     let m = ln.iter().sum::<f64>() / ln.len() as f64;
     let sd = (ln.iter().map(|x| (x - m).powi(2)).sum::<f64>() / ln.len() as f64).sqrt().max(1e-9);
     let xs: Vec<(f64, f64, f64)> = ln
@@ -602,7 +653,8 @@ mod tests {
         let kn: Vec<f64> = known.iter().map(|s| conf(&v, &s.0).confidence).collect();
         let un: Vec<f64> = all.iter().filter(|s| s.1 == 5).map(|s| conf(&v, &s.0).confidence).collect();
         assert!(auroc(&kn, &un) > 0.95);
-        assert!(un.iter().all(|&c| c < v.min_confidence), "{un:?} vs {}", v.min_confidence);
+        let worst_known = kn.iter().cloned().fold(1.0, f64::min);
+        assert!(un.iter().all(|&c| c < worst_known), "{un:?} vs {worst_known}");
         // Taught from one video of the sixth cluster, its other videos are nearest to it.
         let sixth: Vec<&Sample> = all.iter().filter(|s| s.1 == 5).collect();
         v.teach("c5", &[sixth[0].0.clone()]).unwrap();

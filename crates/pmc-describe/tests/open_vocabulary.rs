@@ -49,25 +49,28 @@ fn an_exercise_the_model_never_saw_is_unknown_counted_and_can_be_taught_from_one
     let (mut model, _) = train_recipe(&train, None, &concepts, &p, &mut |_, _| {}).unwrap();
     let vocab = model.vocabulary().expect("the recipe fits a vocabulary").clone();
     assert_eq!(vocab.prototypes.iter().map(|p| p.concept.as_str()).collect::<Vec<_>>(), known);
-    let d = Describer::new(&model);
-    for (s, l) in test.iter().chain(&lunges) {
-        let x = d.describe_prepared(s).unwrap();
-        let x0 = Describer::new(&model).min_confidence(0.0).describe_prepared(s).unwrap();
-        eprintln!("{} x{}: {} | {} | {:?} thr {:.3}", l.exercise, l.count, x.program_text(None), x0.program_text(None), x.program.iter().map(|b| b.confidence).collect::<Vec<_>>(), vocab.min_confidence);
-    }
+    // The default threshold was measured on RepCount, whose known exercises the network names
+    // with far less confidence than these clean simulations: a user's trade-off for such data.
+    let d = Describer::new(&model).min_confidence(0.5);
     // Known exercises keep their names.
     let named = test.iter().filter(|(s, l)| majority(&d.describe_prepared(s).unwrap().tokens()) == Some(l.exercise.clone())).count();
     assert!(named >= 10, "known exercises named right on {named}/12");
     // Lunges are unknown, and counted.
-    let (mut unknown, mut counted) = (0, 0);
+    let (mut unknown, mut err) = (0, 0.0);
     for (s, l) in &lunges {
         let desc = d.describe_prepared(s).unwrap();
         assert!(desc.program.iter().all(|b| b.confidence.is_some_and(|c| (0.0..=1.0).contains(&c))));
         unknown += usize::from(majority(&desc.tokens()).as_deref() == Some(UNKNOWN));
-        counted += usize::from((desc.tokens().len() as i64 - l.count as i64).abs() <= 1);
+        assert!(!desc.program.is_empty(), "a lunge left without repetitions");
+        err += (desc.tokens().len() as f64 - l.count as f64).abs() / l.count as f64;
     }
-    assert!(unknown >= 6, "lunges called unknown: {unknown}/8");
-    assert!(counted >= 5, "lunges counted within one: {counted}/8");
+    assert!(unknown >= 7, "lunges called unknown: {unknown}/8");
+    assert!(err / 8.0 <= 0.5, "lunges' counting MAE {:.3}", err / 8.0);
+    // Known blocks are more confident than unknown ones.
+    let conf = |s: &Sequence| d.describe_prepared(s).unwrap().program.iter().map(|b| b.confidence.unwrap()).fold(0.0, f64::max);
+    let low_known = test.iter().map(|(s, _)| conf(s)).fold(1.0, f64::min);
+    let high_unknown = lunges.iter().map(|(s, _)| conf(s)).fold(0.0, f64::max);
+    assert!(low_known > high_unknown, "known {low_known:.3} vs unknown {high_unknown:.3}");
     // With no threshold nothing is unknown.
     let d0 = Describer::new(&model).min_confidence(0.0);
     assert!(lunges.iter().all(|(s, _)| !d0.describe_prepared(s).unwrap().tokens().iter().any(|t| t == UNKNOWN)));
@@ -75,7 +78,7 @@ fn an_exercise_the_model_never_saw_is_unknown_counted_and_can_be_taught_from_one
     let (taught, descs) = teach(&Describer::new(&model), "lunge", &[&lunges[0].0]).unwrap();
     assert!(!descs[0].program.is_empty());
     model.config.vocabulary = Some(taught);
-    let d = Describer::new(&model);
+    let d = Describer::new(&model).min_confidence(0.5);
     let right = lunges[1..].iter().filter(|(s, _)| majority(&d.describe_prepared(s).unwrap().tokens()).as_deref() == Some("lunge")).count();
     assert!(right >= 6, "taught lunges named on {right}/7");
     let still_named = test.iter().filter(|(s, l)| majority(&d.describe_prepared(s).unwrap().tokens()) == Some(l.exercise.clone())).count();

@@ -34,6 +34,10 @@ pub struct OpenArgs {
     /// Draw the reliability curve of the block confidences to this PNG.
     #[arg(long)]
     pub reliability: Option<PathBuf>,
+    /// Train each round's model without the span classifier, so blocks are named and scored by
+    /// the network alone (as the bundled model does): the calibration of such models.
+    #[arg(long)]
+    pub no_classifier: bool,
     #[command(flatten)]
     pub opts: RecipeOpts,
 }
@@ -55,13 +59,15 @@ pub fn run(a: OpenArgs) -> Result<()> {
         return Err(anyhow!("pmc eval open takes datasets with annotated repetitions only ({} clip-labelled clips given)", clips.len()));
     }
     let extra = sim_unknowns(a.sim_unknowns as usize, a.opts.seed)?;
-    let p = a.opts.params();
+    let mut p = a.opts.params();
+    p.classifier = !a.no_classifier;
     let o = OpenOptions { seed: a.opts.seed, draws: a.draws as usize, ..OpenOptions::default() };
     let spin = super::progress::spinner("eval open");
     let report = evaluate(&videos, &extra, &concepts, &p, &o, &mut |s| spin.suspend(|| eprintln!("{s}")));
     spin.finish_and_clear();
     let mut report = report?;
     report["dataset"] = serde_json::json!(a.dataset.iter().map(|d| d.display().to_string()).collect::<Vec<_>>().join(", "));
+    report["classifier"] = serde_json::json!(!a.no_classifier);
     report["sim_unknowns"] = serde_json::json!({"per_exercise": a.sim_unknowns, "exercises": SIM_UNKNOWNS});
     if let Some(path) = &a.json_out {
         pmc_io::atomic_write(outputs.temp(path), serde_json::to_string_pretty(&report)?.as_bytes()).map_err(|e| anyhow!(outputs.message(e)))?;
