@@ -97,9 +97,11 @@ fn a_taught_model_names_and_synthesises_the_new_concept_and_can_be_taught_again(
     assert!(!base.contains("lunge"), "{base}");
     let taught = ok(pmc_in(d, &["describe", "lunge2.json", "--model", "out", "--min-confidence", "0.25"]));
     assert_eq!(names(&taught), vec!["lunge"], "described as {taught}");
-    // --min-confidence 1 calls every block unknown.
-    let strict = ok(pmc_in(d, &["describe", "lunge2.json", "--model", "out", "--min-confidence", "1"]));
+    // --min-confidence 1 calls every block unknown, but for those a taught concept matches.
+    let strict = ok(pmc_in(d, &["describe", "lunge2.json", "--model", "tiny", "--min-confidence", "1"]));
     assert_eq!(names(&strict), vec!["unknown"], "{strict}");
+    let strict = ok(pmc_in(d, &["describe", "lunge2.json", "--model", "out", "--min-confidence", "1"]));
+    assert_eq!(names(&strict), vec!["lunge"], "{strict}");
     // The library beside the model synthesises it.
     let syn = ok(pmc_in(d, &["synthesize", "lunge x3", "--model", "out", "-o", "lunges.json"]));
     assert!(syn.contains("3 repetitions"), "{syn}");

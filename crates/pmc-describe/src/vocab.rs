@@ -61,9 +61,9 @@ pub const SCORE_CALIBRATION: [f64; 2] = [-0.563, 0.478];
 pub const DEFAULT_MIN_CONFIDENCE: f64 = 0.324;
 /// [`SCORE_CALIBRATION`] for models without a span classifier, whose naming score is the
 /// network's probability alone (`pmc eval open ... --no-classifier`, same run otherwise).
-pub const NETWORK_SCORE_CALIBRATION: [f64; 2] = [0.0, 1.0];
+pub const NETWORK_SCORE_CALIBRATION: [f64; 2] = [-0.415, 0.215];
 /// [`DEFAULT_MIN_CONFIDENCE`] for models without a span classifier.
-pub const NETWORK_MIN_CONFIDENCE: f64 = 0.0;
+pub const NETWORK_MIN_CONFIDENCE: f64 = 0.335;
 /// Folds over videos of the known samples' calibration distances.
 pub const CAL_FOLDS: usize = 5;
 /// L2 weight on the calibration's slope (ln distance standardised).

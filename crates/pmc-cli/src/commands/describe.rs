@@ -81,9 +81,11 @@ pub struct DescribeFlags {
     /// The count refinement without its phase step (the learnt phase counter raising counts).
     #[arg(long)]
     pub no_phase: bool,
-    /// Blocks whose confidence (how near their movement is to a concept of the model's open
-    /// vocabulary, 0-1) is under X are named `unknown` (and still counted); 0 never says unknown.
-    /// Default: the model's own threshold. No effect on a model without an open vocabulary.
+    /// Blocks whose confidence (the calibrated probability, 0-1, that their movement is a concept
+    /// the model knows; `confidence` in --json) is under X are named `unknown` and still counted;
+    /// 0 never says unknown. Blocks a taught concept (`pmc concepts add`) matches keep its name.
+    /// Default: the model's own threshold (about 5% of known blocks fall under it on RepCount).
+    /// No effect on a model without an open vocabulary.
     #[arg(long, value_name = "X", value_parser = common::unit_interval)]
     pub min_confidence: Option<f64>,
 }
