@@ -320,13 +320,7 @@ impl SpanClassifier {
     /// a non-finite value.
     pub fn probs(&self, feats: &[f32]) -> Result<Vec<f64>, DescribeError> {
         let d = self.dim();
-        if feats.len() != d {
-            return Err(DescribeError::Input(format!("{} features, the classifier reads {d}", feats.len())));
-        }
-        if feats.iter().any(|v| !v.is_finite()) {
-            return Err(DescribeError::Input("a non-finite feature".into()));
-        }
-        let z: Vec<f64> = feats.iter().zip(&self.mean).zip(&self.std).map(|((&v, &m), &s)| (v as f64 - m as f64) / s as f64).collect();
+        let z = standardise(feats, &self.mean, &self.std, "the classifier")?;
         let logits: Vec<f64> = (0..self.concepts.len())
             .map(|k| self.b[k] as f64 + self.w[k * d..(k + 1) * d].iter().zip(&z).map(|(&w, v)| w as f64 * v).sum::<f64>())
             .collect();
@@ -364,6 +358,18 @@ impl SpanClassifier {
         }
         Ok(())
     }
+}
+
+/// `feats` standardised by per-dimension `mean` and `std`. Errors: a length other than theirs
+/// (the message names `reader`), a non-finite value.
+pub(crate) fn standardise(feats: &[f32], mean: &[f32], std: &[f32], reader: &str) -> Result<Vec<f64>, DescribeError> {
+    if feats.len() != mean.len() {
+        return Err(DescribeError::Input(format!("{} features, {reader} reads {}", feats.len(), mean.len())));
+    }
+    if feats.iter().any(|v| !v.is_finite()) {
+        return Err(DescribeError::Input("a non-finite feature".into()));
+    }
+    Ok(feats.iter().zip(mean).zip(std).map(|((&v, &m), &s)| (v as f64 - m as f64) / s as f64).collect())
 }
 
 /// Softmax of logits (max-shifted).

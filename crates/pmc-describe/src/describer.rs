@@ -422,8 +422,8 @@ pub(crate) fn territories(program: &[Block], t_frames: usize) -> Vec<(usize, usi
 /// lattice rows); under `min_confidence` the block is [`crate::vocab::UNKNOWN`]. Where the
 /// vocabulary has taught concepts, a block whose features over its territory are nearest to a
 /// taught prototype, by a margin ([`crate::vocab::Vocabulary::taught_name`]), takes that name
-/// (the network cannot name taught concepts) and the distance confidence. Neighbouring blocks that now name the same concept are joined. Counts and spans
-/// are unchanged.
+/// (the network cannot name taught concepts) and the distance confidence. Neighbouring blocks
+/// that now name the same concept are joined. Counts and spans are unchanged.
 fn open_blocks(
     model: &Model,
     vocab: &crate::vocab::Vocabulary,

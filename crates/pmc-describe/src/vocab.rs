@@ -48,7 +48,7 @@ pub const DIMS: usize = 24;
 pub const SHRINK: f64 = 0.5;
 /// A block takes a taught concept's name when that prototype is the nearest and at most this
 /// fraction of the distance to the nearest learnt one.
-pub const TAUGHT_RATIO: f64 = 0.5;
+pub const TAUGHT_RATIO: f64 = 1.0;
 /// Subspace iterations of the principal directions.
 const ITERATIONS: usize = 60;
 /// (a, b) of [`Vocabulary::score_confidence`]: the logistic fit (equal priors) of known against
@@ -236,13 +236,7 @@ impl Vocabulary {
     /// The whitened embedding of a feature vector. Errors: wrong length, non-finite values.
     pub fn embed(&self, feats: &[f32]) -> Result<Vec<f64>, DescribeError> {
         let d = self.dim();
-        if feats.len() != d {
-            return Err(DescribeError::Input(format!("{} features, the vocabulary reads {d}", feats.len())));
-        }
-        if feats.iter().any(|v| !v.is_finite()) {
-            return Err(DescribeError::Input("a non-finite feature".into()));
-        }
-        let z: Vec<f64> = feats.iter().zip(&self.mean).zip(&self.std).map(|((&v, &m), &s)| (v as f64 - m as f64) / s as f64).collect();
+        let z = crate::classify::standardise(feats, &self.mean, &self.std, "the vocabulary")?;
         Ok(self.projection.chunks_exact(d).map(|row| row.iter().zip(&z).map(|(&w, v)| w as f64 * v).sum()).collect())
     }
 

@@ -334,6 +334,7 @@ fn fixed_stride_program(d: &Describer, seq: &Sequence, w: usize) -> Vec<Block> {
                 .filter(|r| (lo..hi).contains(&mid(r.start_frame, r.end_frame)))
                 .collect();
             let Some(mut nb) = Block::from_repetitions(block.concept, reps) else { continue };
+            nb.confidence = block.confidence;
             if let Some(prev) = program.last_mut() {
                 let p_end = prev.repetitions.last().unwrap().end_frame;
                 let p_start = prev.repetitions.last().unwrap().start_frame;
@@ -347,9 +348,8 @@ fn fixed_stride_program(d: &Describer, seq: &Sequence, w: usize) -> Vec<Block> {
                     nb.start_frame = m;
                 }
                 if prev.concept == nb.concept && Some(k) != last_window {
-                    prev.repetitions.append(&mut nb.repetitions);
-                    prev.count = prev.repetitions.len();
-                    prev.end_frame = nb.end_frame;
+                    // The repetitions appended, the confidences averaged by repetitions.
+                    prev.absorb(nb);
                     last_window = Some(k);
                     continue;
                 }
