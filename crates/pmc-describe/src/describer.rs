@@ -421,7 +421,7 @@ pub(crate) fn territories(program: &[Block], t_frames: usize) -> Vec<(usize, usi
 /// `confidence`; for a model without a classifier, the network's probability over the block's
 /// lattice rows); under `min_confidence` the block is [`crate::vocab::UNKNOWN`]. Where the
 /// vocabulary has taught concepts, a block whose features over its territory are nearest to a
-/// taught prototype, by a margin ([`crate::vocab::Vocabulary::taught_name`]), takes that name
+/// taught prototype ([`crate::vocab::Vocabulary::taught_name`]) takes that name
 /// (the network cannot name taught concepts) and the distance confidence. Neighbouring blocks
 /// that now name the same concept are joined. Counts and spans are unchanged.
 fn open_blocks(

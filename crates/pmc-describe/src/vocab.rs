@@ -21,7 +21,7 @@
 //!   space; the distance of a block to a concept is the squared Euclidean distance over the
 //!   dimensions (about 1 for a sample of the concept). A taught concept is a prototype made from
 //!   its examples ([`Vocabulary::teach`]); a block takes its name when it is the nearest
-//!   prototype by a margin ([`TAUGHT_RATIO`]).
+//!   prototype ([`Vocabulary::taught_name`]).
 //! * Distance confidence ([`Vocabulary::confidence`], the confidence of a taught block):
 //!   `1 / (1 + exp(-(a + b ln d)))`, fitted by logistic regression (slope penalised, [`RIDGE`])
 //!   on distances of training samples the space was fitted without: known ones ([`CAL_FOLDS`]
@@ -46,9 +46,6 @@ pub const FEATURES: SpanFeatures = SpanFeatures { positions: false, steps: false
 pub const DIMS: usize = 24;
 /// Shrinkage of the within-concept covariance towards its mean variance.
 pub const SHRINK: f64 = 0.5;
-/// A block takes a taught concept's name when that prototype is the nearest and at most this
-/// fraction of the distance to the nearest learnt one.
-pub const TAUGHT_RATIO: f64 = 1.0;
 /// Subspace iterations of the principal directions.
 const ITERATIONS: usize = 60;
 /// (a, b) of [`Vocabulary::score_confidence`]: the logistic fit (equal priors) of known against
@@ -123,8 +120,6 @@ pub struct Judgement {
     pub distance: f64,
     /// The confidence that the block is of a known concept.
     pub confidence: f64,
-    /// The distance to the nearest learnt (not taught) prototype.
-    pub nearest_learnt: f64,
 }
 
 /// How a fit went (the training samples' own figures).
@@ -268,17 +263,17 @@ impl Vocabulary {
     pub fn judge(&self, feats: &[f32]) -> Result<Judgement, DescribeError> {
         let dist = self.distances(&self.embed(feats)?);
         let nearest = (1..dist.len()).fold(0, |a, k| if dist[k] < dist[a] { k } else { a });
-        let nearest_learnt = dist.iter().zip(&self.prototypes).filter(|(_, p)| !p.taught).map(|(d, _)| *d).fold(f64::INFINITY, f64::min);
-        Ok(Judgement { nearest, distance: dist[nearest], confidence: self.confidence(dist[nearest]), nearest_learnt })
+        Ok(Judgement { nearest, distance: dist[nearest], confidence: self.confidence(dist[nearest]) })
     }
 
     /// The taught concept a block of these features takes, with its distance confidence: where
-    /// the nearest prototype is taught and at most [`TAUGHT_RATIO`] of the distance to the
-    /// nearest learnt one.
+    /// the nearest prototype is a taught one. (Measured leave one concept out, docs/results.md
+    /// "Open vocabulary": requiring a margin over the nearest learnt prototype, or a distance
+    /// confidence above the known samples' 97% quantile, named fewer taught blocks right.)
     pub fn taught_name(&self, feats: &[f32]) -> Result<Option<(String, f64)>, DescribeError> {
         let j = self.judge(feats)?;
         let p = &self.prototypes[j.nearest];
-        Ok((p.taught && j.distance <= TAUGHT_RATIO * j.nearest_learnt).then(|| (p.concept.clone(), j.confidence)))
+        Ok(p.taught.then(|| (p.concept.clone(), j.confidence)))
     }
 
     /// The prototype of a concept, by name.
