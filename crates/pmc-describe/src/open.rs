@@ -160,8 +160,9 @@ pub fn evaluate(
     o: &OpenOptions,
     log: &mut dyn FnMut(&str),
 ) -> Result<serde_json::Value, DescribeError> {
-    if concepts.len() < 3 {
-        return Err(DescribeError::Input(format!("leave-one-concept-out needs three concepts at least, {} given", concepts.len())));
+    // Each round's model needs three concepts for its vocabulary's own calibration.
+    if concepts.len() < 4 {
+        return Err(DescribeError::Input(format!("leave-one-concept-out needs four concepts at least, {} given", concepts.len())));
     }
     let of = |c: &str| -> Vec<usize> { (0..videos.len()).filter(|&i| videos[i].1.exercise == c).collect() };
     let mut records: Vec<Record> = Vec::new();

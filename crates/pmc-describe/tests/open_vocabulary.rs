@@ -108,3 +108,40 @@ fn an_exercise_the_model_never_saw_is_unknown_counted_and_can_be_taught_from_one
     let msg = e(teach(&d, "side_lunge", &[&still]));
     assert!(msg.contains("no repetition found"), "{msg}");
 }
+
+#[test]
+fn the_leave_one_concept_out_evaluation_reports_every_figure() {
+    let known = ["jump_jack", "squat", "front_raise", "push_up"];
+    let videos = prepared(&known, 24, 21);
+    let extra = prepared(&["lunge"], 3, 22);
+    let concepts: Vec<String> = known.iter().map(|s| s.to_string()).collect();
+    let p = RecipeParams {
+        ws: 3,
+        hidden: 16,
+        augment: Augment::none(),
+        phase: None,
+        self_train_rounds: 0,
+        train: TrainParams { max_epochs: 6, patience: 3, ..TrainParams::default() },
+        ..RecipeParams::default()
+    };
+    let o = pmc_describe::open::OpenOptions { draws: 2, ..Default::default() };
+    let mut lines = Vec::new();
+    let r = pmc_describe::open::evaluate(&videos, &extra, &concepts, &p, &o, &mut |s| lines.push(s.to_string())).unwrap();
+    assert_eq!(lines.len(), 4, "one model per left-out concept: {lines:?}");
+    let b = &r["blocks"];
+    for key in ["auroc", "known_called_unknown", "unknown_flagged", "known_q05"] {
+        let v = b[key].as_f64().unwrap_or(f64::NAN);
+        assert!((0.0..=1.0).contains(&v), "{key} = {v}");
+    }
+    // Every left-out video and every extra sequence of every round is an unknown record.
+    let records = r["records"].as_array().unwrap();
+    assert_eq!(records.iter().filter(|x| x["known"] == false).count(), 24 + 4 * 3);
+    assert_eq!(r["reliability"].as_array().unwrap().len(), 10);
+    let binned: u64 = r["reliability"].as_array().unwrap().iter().map(|x| x["blocks"].as_u64().unwrap()).sum();
+    assert_eq!(binned as usize, b["known"].as_u64().unwrap() as usize + b["unknown"].as_u64().unwrap() as usize);
+    for k in ["k1", "k3"] {
+        let t = &r["teach"][k];
+        assert!(t["draws"].as_u64().unwrap() + t["refused"].as_u64().unwrap() >= 1, "{k}: {t}");
+    }
+    assert!(r["unknown_counting"]["mae"].as_f64().unwrap().is_finite());
+}
