@@ -416,10 +416,11 @@ pub(crate) fn territories(program: &[Block], t_frames: usize) -> Vec<(usize, usi
 
 /// Judges each block of a description with the model's open vocabulary ([`crate::vocab`]):
 /// its confidence that the movement is of a known concept is
-/// [`crate::vocab::Vocabulary::score_confidence`] of its naming score (the mean of the network's
-/// and the span classifier's probability of the concept, as [`name_blocks`] left it in
-/// `confidence`; for a model without a classifier, the network's probability over the block's
-/// lattice rows); under `min_confidence` the block is [`crate::vocab::UNKNOWN`]. Where the
+/// [`crate::vocab::Vocabulary::score_confidence`] of the [`crate::vocab::block_score`] of its
+/// naming score (the mean of the network's and the span classifier's probability of the concept,
+/// as [`name_blocks`] left it in `confidence`; for a model without a classifier, the network's
+/// probability over the block's lattice rows) and its repetitions' mean score; under
+/// `min_confidence` the block is [`crate::vocab::UNKNOWN`]. Where the
 /// vocabulary has taught concepts, a block whose features over its territory are nearest to a
 /// taught prototype ([`crate::vocab::Vocabulary::taught_name`]) takes that name
 /// (the network cannot name taught concepts) and the distance confidence. Neighbouring blocks
@@ -450,7 +451,8 @@ fn open_blocks(
             }
             (None, None) => 0.0,
         };
-        b.confidence = Some(vocab.score_confidence(score));
+        let rep = b.repetitions.iter().map(|r| r.score).sum::<f64>() / b.repetitions.len().max(1) as f64;
+        b.confidence = Some(vocab.score_confidence(crate::vocab::block_score(score, rep)));
         let taught = if vocab.has_taught() { vocab.taught_name(&crate::vocab::Vocabulary::features(prep, ta, tb)?)? } else { None };
         match taught {
             Some((name, c)) => {

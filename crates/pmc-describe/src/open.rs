@@ -107,6 +107,8 @@ struct Record {
     count: usize,
     /// (confidence, repetitions) per block.
     blocks: Vec<(f64, usize)>,
+    /// The block score each confidence came from ([`crate::vocab::block_score`]).
+    scores: Vec<f64>,
     /// Per block, other scores of "known": the network's mean repetition score and the span
     /// classifier's largest probability over the block's territory (0 without one).
     other_scores: Vec<(f64, f64)>,
@@ -136,6 +138,7 @@ fn record(round: &str, known: bool, model: &crate::Model, seq: &Sequence, l: &La
         program: d.program_text(None),
         count: toks.len(),
         blocks: d.program.iter().map(|b| (b.confidence.unwrap_or(1.0), b.count)).collect(),
+        scores: d.program.iter().map(|b| model.vocabulary().map_or(f64::NAN, |v| v.score_of_confidence(b.confidence.unwrap_or(1.0)))).collect(),
         other_scores,
         read_as: majority(&toks).unwrap_or_default(),
     }
@@ -272,18 +275,16 @@ fn summarise(records: &[Record], teach_rows: &[serde_json::Value], thresholds: &
     let other_auroc = serde_json::json!({"network_score": score_auroc(&|s| s.0), "classifier_max_probability": score_auroc(&|s| s.1)});
     let pos: Vec<f64> = blocks.iter().filter(|b| b.0).map(|b| b.1).collect();
     let neg: Vec<f64> = blocks.iter().filter(|b| !b.0).map(|b| b.1).collect();
-    // The calibration these blocks ask for, on the logit of their confidence (equal priors), and
-    // the known blocks' 5% quantile under it: what `vocab::SCORE_CALIBRATION` and
-    // `vocab::DEFAULT_MIN_CONFIDENCE` are set from.
-    let logit = |c: f64| {
-        let c = c.clamp(1e-6, 1.0 - 1e-6);
-        (c / (1.0 - c)).ln()
-    };
-    let refit = crate::vocab::fit_logistic_on(&pos.iter().map(|&c| logit(c)).collect::<Vec<_>>(), &neg.iter().map(|&c| logit(c)).collect::<Vec<_>>());
-    let mut sorted = pos.clone();
+    // The calibration these blocks ask for: the logistic fit (equal priors) of known against
+    // unknown blocks on their block scores, and the known blocks' 5% quantile under it (what
+    // `vocab::SCORE_CALIBRATION` and `vocab::DEFAULT_MIN_CONFIDENCE` are set from).
+    let xs = |known: bool| -> Vec<f64> { records.iter().filter(|r| r.known == known).flat_map(|r| r.scores.iter().copied()).filter(|x| x.is_finite()).collect() };
+    let (xp, xn) = (xs(true), xs(false));
+    let fit = crate::vocab::fit_logistic_on(&xp, &xn);
+    let mut sorted = xp.clone();
     sorted.sort_by(|a, b| a.total_cmp(b));
     let q05 = sorted.get(((sorted.len() as f64 - 1.0) * 0.05).floor().max(0.0) as usize).copied().unwrap_or(f64::NAN);
-    let q05_refit = 1.0 / (1.0 + (-(refit[0] + refit[1] * logit(q05))).exp());
+    let threshold_fit = 1.0 / (1.0 + (-(fit[0] + fit[1] * q05)).exp());
     let share = |v: &[&(bool, f64, bool)]| v.iter().filter(|b| b.2).count() as f64 / v.len().max(1) as f64;
     let kb: Vec<&(bool, f64, bool)> = blocks.iter().filter(|b| b.0).collect();
     let ub: Vec<&(bool, f64, bool)> = blocks.iter().filter(|b| !b.0).collect();
@@ -343,7 +344,7 @@ fn summarise(records: &[Record], teach_rows: &[serde_json::Value], thresholds: &
         "options": {"seed": o.seed, "test_fraction": o.test_fraction, "teach_k": o.teach_k, "draws": o.draws},
         "blocks": {"known": pos.len(), "unknown": neg.len(), "auroc": auroc(&pos, &neg),
             "known_called_unknown": share(&kb), "unknown_flagged": share(&ub), "auroc_of_other_scores": other_auroc,
-            "refit_calibration_on_logit_confidence": refit, "known_q05": q05, "known_q05_refit": q05_refit},
+            "calibration_fit": fit, "threshold_fit": threshold_fit},
         "videos": {"known": known_videos.len(), "unknown": records.len() - known_videos.len(), "auroc": auroc(&vpos, &vneg),
             "known_accuracy": known_acc, "known_called_unknown": known_unknown, "unknown_flagged": flagged_videos},
         "unknown_counting": {"videos": unknown_videos.len(), "mae": mae, "obo": obo},

@@ -3,14 +3,16 @@
 //! concepts taught from one or a few example clips without retraining the network.
 //!
 //! * Unknown ([`Vocabulary::score_confidence`]): a block's confidence is a logistic function of
-//!   the logit of its naming score (the mean of the network's and the span classifier's
-//!   probability of the concept it names; the network's alone in a model without a classifier),
-//!   with coefficients and a default threshold ([`Vocabulary::min_confidence`]) measured by
-//!   leaving each concept out of training in turn (`pmc eval open`, [`SCORE_CALIBRATION`],
+//!   its [`block_score`], the sum of the logits of its naming score (the mean of the network's and
+//!   the span classifier's probability of the concept it names; the network's alone in a model
+//!   without a classifier) and of its repetitions' mean score (the network's posterior of their
+//!   tokens), with coefficients and a default threshold ([`Vocabulary::min_confidence`]) measured
+//!   by leaving each concept out of training in turn (`pmc eval open`, [`SCORE_CALIBRATION`],
 //!   [`DEFAULT_MIN_CONFIDENCE`]): the probability that the block is of a known concept for equal
-//!   priors, and a threshold under which about 5% of known blocks fall. Measured there, the
-//!   naming score told left-out concepts from known ones far better (block AUROC 0.79) than the
-//!   distance to the prototypes below (0.54), which serve teaching.
+//!   priors, and a threshold under which about 5% of known blocks fall. Measured there, these
+//!   scores told left-out concepts from known ones far better (block AUROC 0.81-0.82; the naming
+//!   score alone 0.76-0.79) than the distance to the prototypes below (0.54), which serve
+//!   teaching.
 //! * Prototypes (teaching): the phase-free summaries of a span ([`FEATURES`]:
 //!   [`crate::classify::SpanFeatures`] `stats+speed+corr`, read with each frame's width restored
 //!   by its re-estimated aspect ratio; phase-free because a block's span holds any number of
@@ -49,18 +51,29 @@ pub const SHRINK: f64 = 0.5;
 /// Subspace iterations of the principal directions.
 const ITERATIONS: usize = 60;
 /// (a, b) of [`Vocabulary::score_confidence`]: the logistic fit (equal priors) of known against
-/// unknown blocks on the logit of their naming score, leave-one-concept-out on repcount_dev
-/// (`pmc eval open ../shared/data/repcount_dev --committee 1 --seed 0` with a = 0, b = 1:
-/// `blocks.refit_calibration_on_logit_confidence`; docs/results.md, "Open vocabulary").
-pub const SCORE_CALIBRATION: [f64; 2] = [-0.563, 0.478];
+/// unknown blocks on their [`block_score`], leave-one-concept-out on repcount_dev
+/// (`pmc eval open ../shared/data/repcount_dev --committee 1 --seed 0`: `blocks.calibration_fit`;
+/// docs/results.md, "Open vocabulary").
+pub const SCORE_CALIBRATION: [f64; 2] = [-0.0447, 0.2824];
 /// The default threshold on [`Vocabulary::score_confidence`]: the same run's known blocks' 5%
-/// quantile (`blocks.known_q05_refit`), so about 5% of known blocks are called unknown.
-pub const DEFAULT_MIN_CONFIDENCE: f64 = 0.324;
+/// quantile under that fit (`blocks.threshold_fit`), so about 5% of known blocks are called
+/// unknown.
+pub const DEFAULT_MIN_CONFIDENCE: f64 = 0.2574;
 /// [`SCORE_CALIBRATION`] for models without a span classifier, whose naming score is the
 /// network's probability alone (`pmc eval open ... --no-classifier`, same run otherwise).
-pub const NETWORK_SCORE_CALIBRATION: [f64; 2] = [-0.415, 0.215];
+pub const NETWORK_SCORE_CALIBRATION: [f64; 2] = [-0.1533, 0.178];
 /// [`DEFAULT_MIN_CONFIDENCE`] for models without a span classifier.
-pub const NETWORK_MIN_CONFIDENCE: f64 = 0.335;
+pub const NETWORK_MIN_CONFIDENCE: f64 = 0.2686;
+
+/// The score a block's confidence is calibrated on: logit(naming score) + logit(mean repetition
+/// score), each clamped to [1e-6, 1 - 1e-6] (NaN read as 0.5).
+pub fn block_score(naming: f64, repetition: f64) -> f64 {
+    let logit = |p: f64| {
+        let p = if p.is_nan() { 0.5 } else { p.clamp(1e-6, 1.0 - 1e-6) };
+        (p / (1.0 - p)).ln()
+    };
+    logit(naming) + logit(repetition)
+}
 /// Folds over videos of the known samples' calibration distances.
 pub const CAL_FOLDS: usize = 5;
 /// L2 weight on the calibration's slope (ln distance standardised).
@@ -104,8 +117,7 @@ pub struct Vocabulary {
     pub prototypes: Vec<Prototype>,
     /// (a, b) of the confidence `1 / (1 + exp(-(a + b ln d)))`.
     pub calibration: [f64; 2],
-    /// (a, b) of a block's confidence from its naming score s (the describer's probability of
-    /// the concept it names): `1 / (1 + exp(-(a + b logit s)))`.
+    /// (a, b) of a block's confidence from its [`block_score`] x: `1 / (1 + exp(-(a + b x)))`.
     pub score_calibration: [f64; 2],
     /// Blocks with a lower confidence are unknown (by default; `Describer::min_confidence`).
     pub min_confidence: f64,
@@ -247,11 +259,16 @@ impl Vocabulary {
         sigmoid(self.calibration[0] + self.calibration[1] * d.max(1e-12).ln())
     }
 
-    /// The confidence that a block is of a known concept from its naming score s in [0, 1] (see
+    /// The confidence that a block is of a known concept from its [`block_score`] x (see
     /// [`Vocabulary::score_calibration`]).
-    pub fn score_confidence(&self, s: f64) -> f64 {
-        let s = if s.is_nan() { 0.5 } else { s.clamp(1e-6, 1.0 - 1e-6) };
-        sigmoid(self.score_calibration[0] + self.score_calibration[1] * (s / (1.0 - s)).ln())
+    pub fn score_confidence(&self, x: f64) -> f64 {
+        sigmoid(self.score_calibration[0] + self.score_calibration[1] * if x.is_nan() { 0.0 } else { x })
+    }
+
+    /// The [`block_score`] a confidence of [`Vocabulary::score_confidence`] came from.
+    pub fn score_of_confidence(&self, c: f64) -> f64 {
+        let c = c.clamp(1e-12, 1.0 - 1e-12);
+        ((c / (1.0 - c)).ln() - self.score_calibration[0]) / self.score_calibration[1]
     }
 
     /// Whether any concept was taught.
@@ -330,6 +347,9 @@ impl Vocabulary {
         }
         if self.std.iter().any(|&s| s <= 0.0) {
             return bad("non-positive standard deviation".into());
+        }
+        if self.score_calibration[1] <= 0.0 {
+            return bad("the score calibration's slope must be positive".into());
         }
         if !(0.0..=1.0).contains(&self.min_confidence) {
             return bad(format!("min_confidence {} outside [0, 1]", self.min_confidence));

@@ -129,7 +129,7 @@ fn the_leave_one_concept_out_evaluation_reports_every_figure() {
     let r = pmc_describe::open::evaluate(&videos, &extra, &concepts, &p, &o, &mut |s| lines.push(s.to_string())).unwrap();
     assert_eq!(lines.len(), 4, "one model per left-out concept: {lines:?}");
     let b = &r["blocks"];
-    for key in ["auroc", "known_called_unknown", "unknown_flagged", "known_q05"] {
+    for key in ["auroc", "known_called_unknown", "unknown_flagged", "threshold_fit"] {
         let v = b[key].as_f64().unwrap_or(f64::NAN);
         assert!((0.0..=1.0).contains(&v), "{key} = {v}");
     }
@@ -144,4 +144,5 @@ fn the_leave_one_concept_out_evaluation_reports_every_figure() {
         assert!(t["draws"].as_u64().unwrap() + t["refused"].as_u64().unwrap() >= 1, "{k}: {t}");
     }
     assert!(r["unknown_counting"]["mae"].as_f64().unwrap().is_finite());
+    assert!(r["blocks"]["calibration_fit"][1].as_f64().unwrap() > 0.0, "more score, more confidence");
 }
