@@ -280,7 +280,7 @@ fn summarise(records: &[Record], teach_rows: &[serde_json::Value], thresholds: &
     // `vocab::SCORE_CALIBRATION` and `vocab::DEFAULT_MIN_CONFIDENCE` are set from).
     let xs = |known: bool| -> Vec<f64> { records.iter().filter(|r| r.known == known).flat_map(|r| r.scores.iter().copied()).filter(|x| x.is_finite()).collect() };
     let (xp, xn) = (xs(true), xs(false));
-    let fit = crate::vocab::fit_logistic_on(&xp, &xn);
+    let fit = crate::vocab::fit_logistic_on(&xp, &xn, crate::vocab::SCORE_RIDGE);
     let mut sorted = xp.clone();
     sorted.sort_by(|a, b| a.total_cmp(b));
     let q05 = sorted.get(((sorted.len() as f64 - 1.0) * 0.05).floor().max(0.0) as usize).copied().unwrap_or(f64::NAN);

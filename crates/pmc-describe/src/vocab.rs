@@ -54,16 +54,16 @@ const ITERATIONS: usize = 60;
 /// unknown blocks on their [`block_score`], leave-one-concept-out on repcount_dev
 /// (`pmc eval open ../shared/data/repcount_dev --committee 1 --seed 0`: `blocks.calibration_fit`;
 /// docs/results.md, "Open vocabulary").
-pub const SCORE_CALIBRATION: [f64; 2] = [-0.0447, 0.2824];
+pub const SCORE_CALIBRATION: [f64; 2] = [-0.0206, 0.4432];
 /// The default threshold on [`Vocabulary::score_confidence`]: the same run's known blocks' 5%
 /// quantile under that fit (`blocks.threshold_fit`), so about 5% of known blocks are called
 /// unknown.
-pub const DEFAULT_MIN_CONFIDENCE: f64 = 0.2574;
+pub const DEFAULT_MIN_CONFIDENCE: f64 = 0.1661;
 /// [`SCORE_CALIBRATION`] for models without a span classifier, whose naming score is the
 /// network's probability alone (`pmc eval open ... --no-classifier`, same run otherwise).
-pub const NETWORK_SCORE_CALIBRATION: [f64; 2] = [-0.1533, 0.178];
+pub const NETWORK_SCORE_CALIBRATION: [f64; 2] = [-0.1917, 0.2328];
 /// [`DEFAULT_MIN_CONFIDENCE`] for models without a span classifier.
-pub const NETWORK_MIN_CONFIDENCE: f64 = 0.2686;
+pub const NETWORK_MIN_CONFIDENCE: f64 = 0.2139;
 
 /// The score a block's confidence is calibrated on: logit(naming score) + logit(mean repetition
 /// score), each clamped to [1e-6, 1 - 1e-6] (NaN read as 0.5).
@@ -76,8 +76,13 @@ pub fn block_score(naming: f64, repetition: f64) -> f64 {
 }
 /// Folds over videos of the known samples' calibration distances.
 pub const CAL_FOLDS: usize = 5;
-/// L2 weight on the calibration's slope (ln distance standardised).
+/// L2 weight on the distance calibration's slope (ln distance standardised): the training
+/// samples may separate perfectly.
 pub const RIDGE: f64 = 0.05;
+/// L2 weight on the score calibration's slope (the block score standardised): barely any, the
+/// blocks of left-out concepts never separate (a penalised slope flattened the reliability
+/// curve: expected calibration error 0.076 against 0.059 on seed 1).
+pub const SCORE_RIDGE: f64 = 1e-6;
 
 /// The space's size and shrinkage ([`Vocabulary::fit_with`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -499,13 +504,13 @@ pub fn auroc(pos: &[f64], neg: &[f64]) -> f64 {
 /// Newton's method from (0, 0); returns (a, b) on the unstandardised ln d.
 fn fit_logistic(known: &[f64], other: &[f64]) -> [f64; 2] {
     let ln = |v: &[f64]| -> Vec<f64> { v.iter().map(|d| d.max(1e-12).ln()).collect() };
-    fit_logistic_on(&ln(known), &ln(other))
+    fit_logistic_on(&ln(known), &ln(other), RIDGE)
 }
 
 /// Logistic regression of positives against negatives on one value x, each kind weighing half, x
-/// standardised, the slope penalised by [`RIDGE`]; returns (a, b) of `1 / (1 + exp(-(a + b x)))`
+/// standardised, the slope penalised by `ridge`; returns (a, b) of `1 / (1 + exp(-(a + b x)))`
 /// on the unstandardised x.
-pub fn fit_logistic_on(pos: &[f64], neg: &[f64]) -> [f64; 2] {
+pub fn fit_logistic_on(pos: &[f64], neg: &[f64], ridge: f64) -> [f64; 2] {
     let (known, other) = (pos, neg);
     let ln: Vec<f64> = known.iter().chain(other).copied().collect();
     let m = ln.iter().sum::<f64>() / ln.len() as f64;
@@ -520,7 +525,7 @@ pub fn fit_logistic_on(pos: &[f64], neg: &[f64]) -> [f64; 2] {
         .collect();
     let mut w = [0.0f64; 2];
     for _ in 0..100 {
-        let (mut g, mut h) = ([0.0, RIDGE * w[1]], [[1e-9, 0.0], [0.0, RIDGE]]);
+        let (mut g, mut h) = ([0.0, ridge * w[1]], [[1e-9, 0.0], [0.0, ridge]]);
         for &(x, y, wt) in &xs {
             let p = sigmoid(w[0] + w[1] * x);
             let r = wt * (p - y);
