@@ -310,6 +310,12 @@ fn summarise(records: &[Record], teach_rows: &[serde_json::Value], thresholds: &
                 "mean_confidence": if inb.is_empty() { serde_json::Value::Null } else { serde_json::json!(inb.iter().map(|b| b.1).sum::<f64>() / inb.len() as f64) }})
         })
         .collect();
+    // Expected calibration error: the bins' |share known - mean confidence|, weighted by blocks.
+    let ece = reliability
+        .iter()
+        .filter_map(|b| Some(b["blocks"].as_f64()? * (b["known_share"].as_f64()? - b["mean_confidence"].as_f64()?).abs()))
+        .sum::<f64>()
+        / blocks.len().max(1) as f64;
     let unknown_videos: Vec<&Record> = records.iter().filter(|r| !r.known && r.gt_count > 0).collect();
     let mae = unknown_videos.iter().map(|r| (r.count as f64 - r.gt_count as f64).abs() / r.gt_count as f64).sum::<f64>() / unknown_videos.len().max(1) as f64;
     let obo = unknown_videos.iter().filter(|r| (r.count as i64 - r.gt_count as i64).abs() <= 1).count() as f64 / unknown_videos.len().max(1) as f64;
@@ -344,7 +350,7 @@ fn summarise(records: &[Record], teach_rows: &[serde_json::Value], thresholds: &
         "options": {"seed": o.seed, "test_fraction": o.test_fraction, "teach_k": o.teach_k, "draws": o.draws},
         "blocks": {"known": pos.len(), "unknown": neg.len(), "auroc": auroc(&pos, &neg),
             "known_called_unknown": share(&kb), "unknown_flagged": share(&ub), "auroc_of_other_scores": other_auroc,
-            "calibration_fit": fit, "threshold_fit": threshold_fit},
+            "calibration_fit": fit, "threshold_fit": threshold_fit, "expected_calibration_error": ece},
         "videos": {"known": known_videos.len(), "unknown": records.len() - known_videos.len(), "auroc": auroc(&vpos, &vneg),
             "known_accuracy": known_acc, "known_called_unknown": known_unknown, "unknown_flagged": flagged_videos},
         "unknown_counting": {"videos": unknown_videos.len(), "mae": mae, "obo": obo},

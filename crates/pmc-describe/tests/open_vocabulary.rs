@@ -130,7 +130,7 @@ fn the_leave_one_concept_out_evaluation_reports_every_figure() {
     let r = pmc_describe::open::evaluate(&videos, &extra, &concepts, &p, &o, &mut |s| lines.push(s.to_string())).unwrap();
     assert_eq!(lines.len(), 4, "one model per left-out concept: {lines:?}");
     let b = &r["blocks"];
-    for key in ["auroc", "known_called_unknown", "unknown_flagged", "threshold_fit"] {
+    for key in ["auroc", "known_called_unknown", "unknown_flagged", "threshold_fit", "expected_calibration_error"] {
         let v = b[key].as_f64().unwrap_or(f64::NAN);
         assert!((0.0..=1.0).contains(&v), "{key} = {v}");
     }

@@ -122,8 +122,8 @@ fn table(r: &serde_json::Value) -> String {
     let u = &r["unknown_counting"];
     let mut s = String::new();
     s += &format!(
-        "unknown detection ({} known / {} unknown blocks): AUROC {}  known called unknown {}  unknown flagged {}\n",
-        b["known"], b["unknown"], f(&b["auroc"]), f(&b["known_called_unknown"]), f(&b["unknown_flagged"])
+        "unknown detection ({} known / {} unknown blocks): AUROC {}  known called unknown {}  unknown flagged {}  calibration error {}\n",
+        b["known"], b["unknown"], f(&b["auroc"]), f(&b["known_called_unknown"]), f(&b["unknown_flagged"]), f(&b["expected_calibration_error"])
     );
     s += &format!(
         "videos ({} known / {} unknown): AUROC {}  known accuracy {}  known called unknown {}  unknown flagged {}\n",
