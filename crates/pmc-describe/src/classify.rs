@@ -118,13 +118,19 @@ pub fn span_features(prep: &Sequence, start: usize, end: usize) -> Result<Vec<f3
 /// width/height ratio as re-estimated from limb-length constancy over the span
 /// ([`pmc_motion::preprocess::aspect_ratios`]): the proportions per-frame normalisation took away.
 pub fn restored_span_features(prep: &Sequence, start: usize, end: usize) -> Result<Vec<f32>, DescribeError> {
+    restored_span_features_with(prep, start, end, DEFAULT_FEATURES)
+}
+
+/// [`span_features_with`] of frames [start, end) with each frame's width restored as
+/// [`restored_span_features`] does.
+pub fn restored_span_features_with(prep: &Sequence, start: usize, end: usize, kind: SpanFeatures) -> Result<Vec<f32>, DescribeError> {
     if start >= end || end > prep.num_frames() {
         return Err(DescribeError::Input(format!("span [{start}, {end}) is empty or outside 0..{}", prep.num_frames())));
     }
     let span = prep.slice(start, end);
     let r = pmc_motion::preprocess::aspect_ratios(&span)
         .ok_or_else(|| DescribeError::Input(format!("restored span features need the common-13 layout, not {:?}", prep.layout())))?;
-    span_features(&pmc_motion::preprocess::rescale_width(&span, &r), 0, end - start)
+    span_features_with(&pmc_motion::preprocess::rescale_width(&span, &r), 0, end - start, kind)
 }
 
 /// The features of frames [start, end) of a prepared sequence (see [`SpanFeatures`]). Errors:
@@ -269,16 +275,7 @@ impl SpanClassifier {
                 return bad(format!("sample {i} has a non-finite feature"));
             }
         }
-        let n = samples.len() as f64;
-        let mut mean = vec![0.0f64; d];
-        for (x, _) in samples {
-            mean.iter_mut().zip(x).for_each(|(m, &v)| *m += v as f64 / n);
-        }
-        let mut var = vec![0.0f64; d];
-        for (x, _) in samples {
-            var.iter_mut().zip(x).zip(&mean).for_each(|((s, &v), m)| *s += (v as f64 - m).powi(2) / n);
-        }
-        let std: Vec<f64> = var.iter().map(|v| v.sqrt()).map(|s| if s > 1e-6 { s } else { 1.0 }).collect();
+        let (mean, std) = standardisation(samples.iter().map(|(x, _)| x.as_slice()), d);
         let z: Vec<f64> =
             samples.iter().flat_map(|(x, _)| x.iter().zip(&mean).zip(&std).map(|((&v, m), s)| (v as f64 - m) / s)).collect();
         let y: Vec<usize> = samples.iter().map(|s| s.1).collect();
@@ -358,6 +355,22 @@ impl SpanClassifier {
         }
         Ok(())
     }
+}
+
+/// The per-dimension mean and standard deviation (population; 1 where it is at most 1e-6) of
+/// `rows` of length `d`: the standardisation the span classifier and the open vocabulary fit.
+pub(crate) fn standardisation<'a>(rows: impl Iterator<Item = &'a [f32]> + Clone, d: usize) -> (Vec<f64>, Vec<f64>) {
+    let n = rows.clone().count() as f64;
+    let mut mean = vec![0.0f64; d];
+    for x in rows.clone() {
+        mean.iter_mut().zip(x).for_each(|(m, &v)| *m += v as f64 / n);
+    }
+    let mut var = vec![0.0f64; d];
+    for x in rows {
+        var.iter_mut().zip(x).zip(&mean).for_each(|((s, &v), m)| *s += (v as f64 - m).powi(2) / n);
+    }
+    let std = var.iter().map(|v| v.sqrt()).map(|s| if s > 1e-6 { s } else { 1.0 }).collect();
+    (mean, std)
 }
 
 /// `feats` standardised by per-dimension `mean` and `std`. Errors: a length other than theirs

@@ -281,9 +281,7 @@ fn summarise(records: &[Record], teach_rows: &[serde_json::Value], thresholds: &
     let xs = |known: bool| -> Vec<f64> { records.iter().filter(|r| r.known == known).flat_map(|r| r.scores.iter().copied()).filter(|x| x.is_finite()).collect() };
     let (xp, xn) = (xs(true), xs(false));
     let fit = crate::vocab::fit_logistic_on(&xp, &xn, crate::vocab::SCORE_RIDGE);
-    let mut sorted = xp.clone();
-    sorted.sort_by(|a, b| a.total_cmp(b));
-    let q05 = sorted.get(((sorted.len() as f64 - 1.0) * 0.05).floor().max(0.0) as usize).copied().unwrap_or(f64::NAN);
+    let q05 = if xp.is_empty() { f64::NAN } else { crate::vocab::quantile_of(&xp, 0.05) };
     let threshold_fit = 1.0 / (1.0 + (-(fit[0] + fit[1] * q05)).exp());
     let share = |v: &[&(bool, f64, bool)]| v.iter().filter(|b| b.2).count() as f64 / v.len().max(1) as f64;
     let kb: Vec<&(bool, f64, bool)> = blocks.iter().filter(|b| b.0).collect();

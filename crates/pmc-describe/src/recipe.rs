@@ -644,6 +644,28 @@ pub fn labelled_spans(
     Ok(out)
 }
 
+/// `features` of every one of [`labelled_spans`] and of the same span of the video's mirror
+/// image, in that order: (features, concept index, video).
+fn mirrored_span_samples(
+    videos: &[(Sequence, Labels)],
+    p: &RecipeParams,
+    concepts: &[String],
+    features: fn(&Sequence, usize, usize) -> Result<Vec<f32>, DescribeError>,
+) -> Result<Vec<(Vec<f32>, usize, usize)>, DescribeError> {
+    let mut samples = Vec::new();
+    let mut mirrored: Option<(usize, Sequence)> = None;
+    for (v, a, b, k) in labelled_spans(videos, p, concepts)? {
+        let seq = &videos[v].0;
+        if mirrored.as_ref().map(|m| m.0) != Some(v) {
+            mirrored = Some((v, mirror(seq)));
+        }
+        let m = &mirrored.as_ref().expect("set above").1;
+        samples.push((features(seq, a, b)?, k, v));
+        samples.push((features(m, a, b)?, k, v));
+    }
+    Ok(samples)
+}
+
 /// Fits the span classifier on [`labelled_spans`], each also mirrored, read with restored
 /// aspect ratios.
 pub fn fit_classifier(
@@ -651,18 +673,8 @@ pub fn fit_classifier(
     p: &RecipeParams,
     concepts: &[String],
 ) -> Result<crate::classify::SpanClassifier, DescribeError> {
-    let mut samples: Vec<(Vec<f32>, usize)> = Vec::new();
-    let spans = labelled_spans(videos, p, concepts)?;
-    let mut mirrored: Option<(usize, Sequence)> = None;
-    for (v, a, b, k) in spans {
-        let seq = &videos[v].0;
-        if mirrored.as_ref().map(|m| m.0) != Some(v) {
-            mirrored = Some((v, mirror(seq)));
-        }
-        let m = &mirrored.as_ref().expect("set above").1;
-        samples.push((crate::classify::restored_span_features(seq, a, b)?, k));
-        samples.push((crate::classify::restored_span_features(m, a, b)?, k));
-    }
+    let samples: Vec<(Vec<f32>, usize)> =
+        mirrored_span_samples(videos, p, concepts, crate::classify::restored_span_features)?.into_iter().map(|(x, k, _)| (x, k)).collect();
     let cls = crate::classify::SpanClassifier::fit(&samples, concepts.to_vec(), CLASSIFIER_LAMBDA)?;
     Ok(crate::classify::SpanClassifier { aspect_restored: true, ..cls })
 }
@@ -675,17 +687,7 @@ pub fn fit_vocabulary(
     p: &RecipeParams,
     concepts: &[String],
 ) -> Result<crate::vocab::Vocabulary, DescribeError> {
-    let mut samples: Vec<crate::vocab::Sample> = Vec::new();
-    let mut mirrored: Option<(usize, Sequence)> = None;
-    for (v, a, b, k) in labelled_spans(videos, p, concepts)? {
-        let seq = &videos[v].0;
-        if mirrored.as_ref().map(|m| m.0) != Some(v) {
-            mirrored = Some((v, mirror(seq)));
-        }
-        let m = &mirrored.as_ref().expect("set above").1;
-        samples.push((crate::vocab::Vocabulary::features(seq, a, b)?, k, v));
-        samples.push((crate::vocab::Vocabulary::features(m, a, b)?, k, v));
-    }
+    let samples = mirrored_span_samples(videos, p, concepts, crate::vocab::Vocabulary::features)?;
     let mut v = crate::vocab::Vocabulary::fit(&samples, concepts)?.0;
     // Blocks of a model without a span classifier are scored by the network alone.
     if !p.classifier {

@@ -33,7 +33,7 @@
 //! Deterministic: the fit is a function of the samples and their order (the principal directions
 //! by subspace iteration from a fixed ChaCha8 start).
 
-use crate::classify::{span_features_with, SpanFeatures};
+use crate::classify::{restored_span_features_with, SpanFeatures};
 use crate::DescribeError;
 use pmc_motion::Sequence;
 use rand::{Rng, SeedableRng};
@@ -162,13 +162,7 @@ pub type Sample = (Vec<f32>, usize, usize);
 impl Vocabulary {
     /// The features a vocabulary reads for frames [start, end) of a prepared sequence.
     pub fn features(prep: &Sequence, start: usize, end: usize) -> Result<Vec<f32>, DescribeError> {
-        if start >= end || end > prep.num_frames() {
-            return Err(DescribeError::Input(format!("span [{start}, {end}) is empty or outside 0..{}", prep.num_frames())));
-        }
-        let span = prep.slice(start, end);
-        let r = pmc_motion::preprocess::aspect_ratios(&span)
-            .ok_or_else(|| DescribeError::Input(format!("vocabulary features need the common-13 layout, not {:?}", prep.layout())))?;
-        span_features_with(&pmc_motion::preprocess::rescale_width(&span, &r), 0, end - start, FEATURES)
+        restored_span_features_with(prep, start, end, FEATURES)
     }
 
     /// Fits a vocabulary of `concepts` on samples (see [`Sample`]): the space and the prototypes
@@ -389,16 +383,7 @@ fn fit_space(samples: &[Sample], concepts: &[String], fp: FitParams) -> Result<V
         return bad(format!("no samples of '{}'", concepts[c]));
     }
     let n = samples.len();
-    let nf = n as f64;
-    let mut mean = vec![0.0f64; d];
-    for (x, _, _) in samples {
-        mean.iter_mut().zip(x).for_each(|(m, &v)| *m += v as f64 / nf);
-    }
-    let mut var = vec![0.0f64; d];
-    for (x, _, _) in samples {
-        var.iter_mut().zip(x).zip(&mean).for_each(|((s, &v), m)| *s += (v as f64 - m).powi(2) / nf);
-    }
-    let std: Vec<f64> = var.iter().map(|v| v.sqrt()).map(|s| if s > 1e-6 { s } else { 1.0 }).collect();
+    let (mean, std) = crate::classify::standardisation(samples.iter().map(|(x, _, _)| x.as_slice()), d);
     let z: Vec<Vec<f64>> =
         samples.iter().map(|(x, _, _)| x.iter().zip(&mean).zip(&std).map(|((&v, m), s)| (v as f64 - m) / s).collect()).collect();
     // Principal directions (D x P, orthonormal columns) by subspace iteration on Z^T Z.
@@ -471,7 +456,8 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
     sorted[((q * (sorted.len() - 1) as f64).floor() as usize).min(sorted.len() - 1)]
 }
 
-fn quantile_of(v: &[f64], q: f64) -> f64 {
+/// The q-quantile of unsorted values (nearest rank below).
+pub(crate) fn quantile_of(v: &[f64], q: f64) -> f64 {
     let mut s = v.to_vec();
     s.sort_by(|a, b| a.total_cmp(b));
     quantile(&s, q)
