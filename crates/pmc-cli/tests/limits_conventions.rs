@@ -183,6 +183,21 @@ fn training_counts_have_limits() {
     }
 }
 
+#[test]
+fn synthetic_bodies_needs_real_body_concepts_and_synthesised_videos() {
+    let d = TempDir::new("train_bodies");
+    ok(&pmc(d.path(), &["simulate", "-o", "ds", "--sequences", "4", "--exercises", "squat,jump_jack", "--multi-fraction", "0", "--seed", "2", "--quiet"]));
+    // A library with real-body concepts (from the pixel-space simulation) and one without.
+    ok(&pmc(d.path(), &["concepts", "learn", "ds", "-o", "body.json", "--quiet"]));
+    let flat = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/default/concepts.json");
+    let r = pmc(d.path(), &["train", "ds", "-o", "m", "--synthetic-bodies", flat, "--quiet"]);
+    assert_eq!(r.code, Some(2), "{}", r.stderr);
+    assert!(r.stderr.contains("no concept learnt from real bodies") && r.stderr.lines().count() == 1, "{}", r.stderr);
+    let r = pmc(d.path(), &["train", "ds", "-o", "m", "--synthetic-bodies", "body.json", "--synthetic", "0", "--quiet"]);
+    assert!(r.code == Some(2) && r.stderr.contains("needs synthesised training videos"), "{}", r.stderr);
+    assert!(!d.path().join("m").exists(), "nothing written");
+}
+
 // ---- Item 7: one meaning of --frames, and --timing-from checked --------------------------------
 
 #[test]

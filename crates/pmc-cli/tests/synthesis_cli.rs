@@ -135,3 +135,101 @@ fn eval_synthesis_reports_both_start_poses() {
     assert!(mm("whole-rep gaussian cov_f=0.01 start=real") > 3.0 * mm("whole-rep gaussian cov_f=0.01"), "{out}");
     assert!(v["controlled"].as_array().unwrap().is_empty());
 }
+
+/// `../shared/data/penn_action`, or `None` after printing why the calling test is skipped.
+fn penn_action() -> Option<PathBuf> {
+    let ds = repo().join("../shared/data/penn_action");
+    if ds.join("labels").is_dir() {
+        return Some(ds);
+    }
+    eprintln!("skipped: {} not found (../shared/data is absent)", ds.display());
+    None
+}
+
+/// A small Penn Action folder in `dir`: the first `per` clips of each action (copied, outside
+/// the repository).
+fn penn_subset(dir: &Path, actions: &[&str], per: usize) -> PathBuf {
+    let src = penn_action().unwrap();
+    let index = std::fs::read_to_string(src.join("index.csv")).unwrap();
+    let out = dir.join("penn_small");
+    std::fs::create_dir_all(out.join("labels")).unwrap();
+    for a in actions {
+        for line in index.lines().skip(1).filter(|l| l.split(',').nth(1) == Some(*a)).take(per) {
+            let id = line.split(',').next().unwrap();
+            std::fs::copy(src.join("labels").join(format!("{id}.mat")), out.join("labels").join(format!("{id}.mat"))).unwrap();
+        }
+    }
+    out
+}
+
+#[test]
+fn train_classifier_on_both_sources_and_the_penn_suite() {
+    if repcount_dev().is_none() || penn_action().is_none() {
+        return;
+    }
+    let d = scratch("penn");
+    // Three exercises the bundled model knows, 8 clips each: 2 held out per action.
+    let penn = penn_subset(&d, &["squat", "pushup", "jumping_jacks"], 8);
+    let cls = d.join("cls");
+    let o = pmc_in(
+        &repo(),
+        &["eval", "train-classifier", "../shared/data/repcount_dev", penn.to_str().unwrap(), "--epochs", "2", "--hidden", "16", "-o", cls.to_str().unwrap()],
+    );
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{err}");
+    for want in ["repcount_dev: held-out accuracy", "penn_small: held-out accuracy", "penn_small: held-out clip accuracy", "on 6 clips", "held-out accuracy per class"] {
+        assert!(err.contains(want), "no '{want}' in: {err}");
+    }
+    let cfg: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(cls.join("config.json")).unwrap()).unwrap();
+    assert_eq!(cfg["classes"].as_array().unwrap().len(), 8, "the union of RepCount's 8 and the 3 shared");
+    let srcs = cfg["training"]["sources"].as_array().unwrap();
+    assert_eq!(srcs.len(), 2);
+    assert_eq!(srcs[1]["clip_labelled"], true);
+    assert_eq!(srcs[1]["heldout_clips"], 6);
+    assert!(srcs[1]["heldout_clip_accuracy"].as_f64().is_some());
+    assert!(srcs[0]["heldout_accuracy"].as_f64().is_some());
+    // The suite on those clips, in the body space, one run.
+    let out = stdout(&pmc_in(&repo(), &["eval", "synthesis", penn.to_str().unwrap(), "--classifier", cls.to_str().unwrap(), "--runs", "1", "--json"]));
+    let v: serde_json::Value = serde_json::from_str(&out).expect("one JSON object");
+    let rows = v["action_conditioned"].as_array().unwrap();
+    let names: Vec<&str> = rows.iter().map(|r| r["name"].as_str().unwrap()).collect();
+    assert_eq!(names[0], "real");
+    assert!(names.contains(&"nearest-copy") && names.contains(&"whole-rep gaussian cov_f=0.01"), "{names:?}");
+    assert!(rows.iter().all(|r| r["fid"]["mean"].as_f64().is_some_and(f64::is_finite)), "{out}");
+    assert!(!v["controlled"].as_array().unwrap().is_empty(), "controlled rows from the held-out clips the model describes");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn penn_clips_need_a_model_that_knows_their_actions() {
+    if penn_action().is_none() {
+        return;
+    }
+    let d = scratch("penn-bad");
+    // golf_swing: the bundled model (RepCount's 8) does not know it.
+    let penn = penn_subset(&d, &["squat", "golf_swing"], 4);
+    let one_line = |o: &Output, want: &[&str]| {
+        assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+        let all = String::from_utf8_lossy(&o.stderr);
+        // One line of error, the last (notes may come before it).
+        let e = all.trim().lines().last().unwrap_or_default().to_string();
+        assert!(e.starts_with("pmc: error") && all.lines().filter(|l| l.starts_with("pmc: error")).count() == 1, "{all}");
+        for w in want {
+            assert!(e.contains(w), "no '{w}' in: {e}");
+        }
+    };
+    let p = penn.to_str().unwrap();
+    one_line(&pmc_in(&d, &["eval", "train-classifier", p, "-o", "cls"]), &["does not know its actions golf_swing", "--model"]);
+    assert!(!d.join("cls").exists());
+    // The suite evaluates the classes the classifier knows (the bundled one knows both); the
+    // model must know them.
+    let cls = repo().join("models/classifier");
+    let o = pmc_in(&d, &["eval", "synthesis", p, "--classifier", cls.to_str().unwrap(), "--model", "nowhere", "--runs", "1"]);
+    one_line(&o, &["nowhere"]);
+    // A classifier that knows none of the dataset's classes (simulated lunges).
+    assert!(pmc_in(&d, &["simulate", "-o", "lunges", "--sequences", "4", "--exercises", "lunge", "--multi-fraction", "0", "--quiet"]).status.success());
+    let o = pmc_in(&d, &["eval", "synthesis", "lunges", "--classifier", cls.to_str().unwrap(), "--runs", "1"]);
+    one_line(&o, &["classifier knows none", "lunge"]);
+    one_line(&pmc_in(&d, &["eval", "train-classifier", p, "--crop", "0.7", "-o", "c2"]), &["--crop"]);
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -37,12 +37,17 @@ pub struct SyntheticOptions {
     pub groups: usize,
     /// Start poses that library stores ([`LearnParams::start_poses`]).
     pub start_poses: StartPoses,
+    /// Concepts learnt from real bodies ([`crate::ConceptSpace::Body`], e.g. from Penn Action's
+    /// clips) that stand in for the ones [`synthetic_from_videos`] learns of the same name in
+    /// every other video (the odd-numbered ones), so the network reads synthesised motion with
+    /// true proportions as well as in the training videos' own space; empty = none.
+    pub body_concepts: Vec<crate::ConceptModel>,
     pub seed: u64,
 }
 
 impl Default for SyntheticOptions {
     fn default() -> SyntheticOptions {
-        SyntheticOptions { videos: 0, max_blocks: 3, max_count: 8, cov_f: (0.01, 1.0), max_hold: 30, max_idle: 90, start: StartPose::Auto, groups: DEFAULT_GROUPS, start_poses: DEFAULT_START_POSES, seed: 0 }
+        SyntheticOptions { videos: 0, max_blocks: 3, max_count: 8, cov_f: (0.01, 1.0), max_hold: 30, max_idle: 90, start: StartPose::Auto, groups: DEFAULT_GROUPS, start_poses: DEFAULT_START_POSES, body_concepts: Vec::new(), seed: 0 }
     }
 }
 
@@ -51,6 +56,13 @@ impl Default for SyntheticOptions {
 /// `idle_from`: prepared, labelled real videos whose unlabelled lead-in / lead-out frames pad the
 /// synthesised motion ([`SyntheticOptions::max_idle`]); empty = none.
 pub fn synthetic_videos(lib: &ConceptLibrary, idle_from: &[(Sequence, Labels)], opts: &SyntheticOptions) -> Result<Vec<(Sequence, Labels)>> {
+    synthetic_videos_from(&[lib], idle_from, opts)
+}
+
+/// [`synthetic_videos`] with video `i` synthesised from `libs[i % libs.len()]` (libraries with the
+/// same concept names: the programs do not depend on which one a video uses).
+fn synthetic_videos_from(libs: &[&ConceptLibrary], idle_from: &[(Sequence, Labels)], opts: &SyntheticOptions) -> Result<Vec<(Sequence, Labels)>> {
+    let Some(lib) = libs.first() else { return Ok(Vec::new()) };
     let (lo, hi) = opts.cov_f;
     if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi >= lo) {
         return Err(Error::Option(format!("synthetic cov_f range must satisfy 0 < lo <= hi, got {lo}..{hi}")));
@@ -63,7 +75,7 @@ pub fn synthetic_videos(lib: &ConceptLibrary, idle_from: &[(Sequence, Labels)], 
         let cov_f = (lo.ln() + (hi.ln() - lo.ln()) * rng.random::<f64>()).exp();
         let hold = rng.random_range(0..=opts.max_hold);
         let so = SynthOptions { seed: opts.seed.wrapping_mul(7919).wrapping_add(i as u64), cov_f, hold, start: opts.start, ..SynthOptions::default() };
-        let syn = synthesize(lib, &prog, &so)?;
+        let syn = synthesize(libs[i % libs.len()], &prog, &so)?;
         let mut seq = pmc_describe::features::prepare(&syn.sequence()?)?;
         let mut offset = 0;
         if opts.max_idle > 0 {
@@ -143,7 +155,9 @@ fn append_faded(seq: &mut Sequence, next: &Sequence) -> Result<usize> {
 
 /// A concept library learnt from prepared, labelled videos' annotated repetitions (cut with
 /// `extract`, left-facing videos mirrored, default [`LearnParams`] but `opts.groups`), then
-/// [`synthetic_videos`].
+/// [`synthetic_videos`]; with `opts.body_concepts`, every other video from a copy of the library
+/// whose concepts of those names are replaced by them. A body concept the videos do not label is
+/// an error: the network would be trained on a concept it has no real example of.
 pub fn synthetic_from_videos(
     videos: &[(Sequence, Labels)],
     extract: &ExtractParams,
@@ -160,5 +174,18 @@ pub fn synthetic_from_videos(
         ..LearnOptions::default()
     };
     let (lib, _) = learn_with(&ds, None, &lo, "synthetic training videos: annotated repetitions of the training videos")?;
-    synthetic_videos(&lib, videos, opts)
+    if opts.body_concepts.is_empty() {
+        return synthetic_videos(&lib, videos, opts);
+    }
+    let mut body = lib.clone();
+    for c in &opts.body_concepts {
+        if c.space != crate::ConceptSpace::Body {
+            return Err(Error::Option(format!("concept '{}' of the real-body library was not learnt from real bodies", c.name)));
+        }
+        match body.concepts.iter_mut().find(|k| k.name == c.name) {
+            Some(k) => *k = c.clone(),
+            None => return Err(Error::Option(format!("real-body concept '{}' is not labelled in the training videos", c.name))),
+        }
+    }
+    synthetic_videos_from(&[&lib, &body], videos, opts)
 }

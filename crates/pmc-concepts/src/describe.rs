@@ -224,6 +224,38 @@ pub fn active_span(prep: &Sequence) -> (usize, usize) {
     }
 }
 
+/// The preparation concept learning gives a sequence: [`prepare_body`] where `body` (the caller
+/// decides: [`LearnOptions::body_space`] and [`has_real_body`]), [`prepare`] otherwise, then
+/// mirrored to face right where `one_facing` and it faces left ([`faces_left`]). Returns the
+/// prepared sequence and whether it was mirrored (mirroring keeps frame numbers).
+pub fn prepare_for_learning(seq: &Sequence, body: bool, one_facing: bool) -> Result<(Sequence, bool)> {
+    let prep = if body { prepare_body(seq)? } else { prepare(seq)? };
+    if one_facing && faces_left(&prep) {
+        Ok((pmc_describe::features::mirror(&prep), true))
+    } else {
+        Ok((prep, false))
+    }
+}
+
+/// The repetition spans `(start, end, action)` of a clip labelled with an action only (Penn
+/// Action's, the action as a concept name): the repetitions the model's description of `seq`
+/// names `action`. A lone repetition is replaced by the clip's [`active_span`] of `prep` (the
+/// description keeps only the units its token was emitted on, a fraction of the movement). Empty
+/// when the model does not describe the clip as its action. `prep` is the clip's preparation
+/// ([`prepare_for_learning`]; mirroring keeps frame numbers, so the spans serve it). The one front
+/// door of a clip's occurrences: concept learning ([`learn_with`]) and the evaluation's real clip
+/// repetitions (`pmc-eval`) both call it.
+pub fn clip_spans(model: &Model, seq: &Sequence, prep: &Sequence, action: &str) -> std::result::Result<Vec<(usize, usize, String)>, pmc_describe::DescribeError> {
+    let d = Describer::new(model).describe(seq)?;
+    let mut sp: Vec<(usize, usize, String)> = spans(&d).into_iter().filter(|x| x.2 == action).collect();
+    if sp.len() == 1 {
+        let (a, b) = active_span(prep);
+        sp[0].0 = a;
+        sp[0].1 = b;
+    }
+    Ok(sp)
+}
+
 /// [`learn_with`] at the default options: occurrences from forced alignment when a model is given
 /// (with its extraction parameters), from the annotated spans otherwise.
 pub fn learn_from_dataset(
@@ -294,20 +326,14 @@ pub fn learn_with(
         let clip_action = (labels.cycles.is_empty() && !labels.exercise.is_empty()).then(|| labels.exercise.clone());
         let name = it.sequence.source.name.clone();
         let body = opts.body_space && has_real_body(&it.sequence);
-        let prep = match if body { prepare_body(&it.sequence) } else { prepare(&it.sequence) } {
+        let (prep, flip) = match prepare_for_learning(&it.sequence, body, opts.one_facing) {
             Ok(p) => p,
             Err(e) => {
                 log.skipped.push(format!("{name}: {e}"));
                 continue;
             }
         };
-        let flip = opts.one_facing && faces_left(&prep);
-        let prep = if flip {
-            log.mirrored += 1;
-            pmc_describe::features::mirror(&prep)
-        } else {
-            prep
-        };
+        log.mirrored += usize::from(flip);
         log.sequences += 1;
         let k = usize::from(body);
         if let Some(action) = clip_action {
@@ -315,17 +341,8 @@ pub fn learn_with(
                 log.skipped.push(format!("{name}: labelled {action} without repetitions, and no description model to find them"));
                 continue;
             };
-            match Describer::new(m).describe(&it.sequence) {
-                Ok(d) => {
-                    // Mirroring keeps frame numbers, so the spans serve the mirrored preparation.
-                    let mut sp: Vec<(usize, usize, String)> = spans(&d).into_iter().filter(|x| x.2 == action).collect();
-                    // One repetition: the description keeps only the units its token was emitted
-                    // on (a fraction of the movement), so the occurrence is the clip's active span.
-                    if sp.len() == 1 {
-                        let (a, b) = active_span(&prep);
-                        sp[0].0 = a;
-                        sp[0].1 = b;
-                    }
+            match clip_spans(m, &it.sequence, &prep, &action) {
+                Ok(sp) => {
                     if sp.is_empty() {
                         log.skipped.push(format!("{name}: not described as {action}"));
                     }

@@ -517,7 +517,45 @@ pub(crate) fn block_start(c: &ConceptModel, opts: &SynthOptions, rng: &mut ChaCh
     }
 }
 
+/// A one-way movement ends this far from where it started at least (mean over joints, canonical
+/// units: a tenth of the body's height) ...
+const ONE_WAY_MIN_DISTANCE: f64 = 40.0;
+/// ... and at least this fraction of its extent (the mean over joints of the farthest its control
+/// points get from the start).
+const ONE_WAY_MIN_FRACTION: f64 = 0.4;
+
+/// Whether a concept's mean repetition is a one-way movement (a golf swing, a pitch: the body ends
+/// elsewhere and comes back between repetitions) rather than a cycle that returns to its start
+/// pose (every exercise). Read from the means of its Gaussians: the summed mean P3 - P0 of its
+/// primitives against the extent of the mean path. On Penn Action's concepts learnt in the body
+/// space the cycles end 0.04-0.39 of their extent from the start (jumping jacks 23 units), the
+/// single movements 0.46-0.98 (40-400 units); RepCount's normalised concepts at most 0.45 and 42
+/// units (docs/results.md).
+pub fn is_one_way(c: &ConceptModel, joints: usize) -> bool {
+    let mut cur = vec![[0.0f64; 2]; joints];
+    let mut extent = vec![0.0f64; joints];
+    for g in &c.primitives {
+        let m = &g.mean;
+        if m.len() < 6 * joints {
+            return false;
+        }
+        for (jj, (p, e)) in cur.iter_mut().zip(extent.iter_mut()).enumerate() {
+            for k in [0, 2, 4] {
+                *e = e.max((p[0] + m[jj * 6 + k]).hypot(p[1] + m[jj * 6 + k + 1]));
+            }
+            *p = [p[0] + m[jj * 6 + 4], p[1] + m[jj * 6 + 5]];
+        }
+    }
+    let n = joints.max(1) as f64;
+    let net = cur.iter().map(|p| p[0].hypot(p[1])).sum::<f64>() / n;
+    let ext = extent.iter().sum::<f64>() / n;
+    net >= ONE_WAY_MIN_DISTANCE && net >= ONE_WAY_MIN_FRACTION * ext
+}
+
 /// Synthesises a program: every repetition sampled index by index from its concept's Gaussians.
+/// A cyclic concept's repetitions follow one another, each closed onto the block's start pose
+/// (or a fresh draw of it); a one-way concept's ([`is_one_way`]) each start from the block's start
+/// pose, blended back to between repetitions, and end where their sampled movement takes them.
 pub fn synthesize(lib: &ConceptLibrary, program: &Program, opts: &SynthOptions) -> Result<Synthesis> {
     opts.validate()?;
     lib.validate()?;
@@ -544,12 +582,16 @@ pub fn synthesize(lib: &ConceptLibrary, program: &Program, opts: &SynthOptions) 
             b.push(start.iter().map(|&p| CubicBezier::constant(p)).collect(), opts.hold);
         }
         b.blend_to(&start, false);
-        for _ in 0..block.count {
+        let one_way = is_one_way(c, j);
+        for r in 0..block.count {
+            if one_way && r > 0 {
+                b.blend_to(&start, false);
+            }
             let rel = sample_relative(c, j, opts.cov_f, time_scale, &mut rng);
             let end = if close_on_start { start.clone() } else { sample_pose(c, opts.cov_f, &mut rng) };
             let total = opts.timing.as_ref().map(|t| t[k % t.len()]);
             let f0 = b.frame;
-            let range = b.push_relative(&rel, &start, Some(&end), total);
+            let range = b.push_relative(&rel, &start, (!one_way).then_some(end.as_slice()), total);
             reps.push(OutRepetition {
                 concept: c.name.clone(),
                 block: bi,
@@ -616,6 +658,63 @@ mod tests {
         // Frames outside the span and empty spans are untouched.
         assert_eq!(hold_limb_lengths(&seq, 0, 2).get(4, 5), seq.get(4, 5));
         assert_eq!(hold_limb_lengths(&seq, 3, 3).positions(), seq.positions());
+    }
+
+    /// A 13-joint concept whose two primitives move every joint by `a` then `b` units in x.
+    fn moving(name: &str, a: f64, b: f64) -> ConceptModel {
+        let prim = |d: f64| {
+            let mut m: Vec<f64> = (0..13).flat_map(|_| [d / 3.0, 0.0, 2.0 * d / 3.0, 0.0, d, 0.0]).collect();
+            m.push(20.0);
+            g(m)
+        };
+        let pose: Vec<f64> = (0..13).flat_map(|k| [200.0, 100.0 + 25.0 * k as f64]).collect();
+        ConceptModel {
+            name: name.into(),
+            length: 2,
+            start_pose: g(pose),
+            start_poses: Vec::new(),
+            primitives: vec![prim(a), prim(b)],
+            report: ConceptReport::default(),
+            modes: Vec::new(),
+            space: Default::default(),
+            view: None,
+        }
+    }
+
+    #[test]
+    fn one_way_movements_start_over_and_cycles_close() {
+        let (swing, cycle, small) = (moving("swing", 60.0, 60.0), moving("cycle", 60.0, -60.0), moving("small", 15.0, 15.0));
+        assert!(is_one_way(&swing, 13));
+        assert!(!is_one_way(&cycle, 13));
+        // Ends far from its start relative to its extent, but under a tenth of the body's height.
+        assert!(!is_one_way(&small, 13));
+        let lib = ConceptLibrary {
+            format: crate::library::FORMAT.into(),
+            layout: pmc_motion::Layout::Common13,
+            fps: 30.0,
+            provenance: "test".into(),
+            params: crate::LearnParams::default(),
+            concepts: vec![swing, cycle],
+            excluded: Vec::new(),
+        };
+        let opts = SynthOptions { cov_f: 0.0, ..SynthOptions::default() };
+        for (name, one_way) in [("swing", true), ("cycle", false)] {
+            let syn = synthesize(&lib, &Program::parse(&format!("{name} x3"), &lib.names()).unwrap(), &opts).unwrap();
+            let seq = syn.sequence().unwrap();
+            let r = &syn.repetitions;
+            assert_eq!(r.len(), 3);
+            for (k, rep) in r.iter().enumerate() {
+                // Every repetition starts on the start pose; a swing ends 120 units on, a cycle
+                // back where it started.
+                assert!((seq.get(rep.start_frame, 0)[0] - 200.0).abs() < 1e-6, "{name} {k}");
+                let end = seq.get(rep.end_frame - 1, 0)[0];
+                assert!(if one_way { end > 300.0 } else { (end - 200.0).abs() < 10.0 }, "{name} {k}: ends at {end}");
+            }
+            // Swings are joined by blends back to the start; cycles follow one another.
+            let gaps: Vec<usize> = r.windows(2).map(|w| w[1].start_frame - w[0].end_frame).collect();
+            assert!(if one_way { gaps.iter().all(|&g| g > 0) } else { gaps.iter().all(|&g| g == 0) }, "{name}: {gaps:?}");
+            assert!(max_frame_step(&seq) <= opts.max_step + 1e-9);
+        }
     }
 
     #[test]

@@ -2,6 +2,8 @@
 //! seed, bad options refused.
 
 use pmc_concepts::augment::{synthetic_from_videos, SyntheticOptions};
+use pmc_concepts::describe::{learn_with, LearnOptions};
+use pmc_concepts::ConceptSpace;
 use pmc_motion::{Labels, Sequence};
 use pmc_primitives::ExtractParams;
 
@@ -67,4 +69,44 @@ fn synthetic_videos_are_labelled_by_their_own_repetitions_and_seeded() {
     assert!(synthetic_from_videos(&[], &ep, &SyntheticOptions::default()).unwrap().is_empty());
     let e = synthetic_from_videos(&v, &ep, &SyntheticOptions { cov_f: (0.5, 0.1), ..o }).unwrap_err().to_string();
     assert!(e.contains("cov_f"), "{e}");
+}
+
+#[test]
+fn body_concepts_stand_in_for_the_learnt_ones() {
+    let v = videos();
+    let ep = ExtractParams::without_period_prior();
+    // A squat learnt from the raw (pixel) simulated videos in the body space.
+    let cfg = pmc_sim::SimConfig { exercises: vec!["squat".into()], multi_fraction: 0.0, ..pmc_sim::SimConfig::default() };
+    let raw = pmc_sim::simulate_dataset(4, &cfg, 11).expect("simulate");
+    let lo = LearnOptions { body_space: true, extract: ep, ..LearnOptions::default() };
+    let (body, _) = learn_with(&raw, None, &lo, "test").unwrap();
+    let squat = body.concepts.iter().find(|c| c.name == "squat").unwrap().clone();
+    assert_eq!(squat.space, ConceptSpace::Body);
+    let o = SyntheticOptions { videos: 8, max_count: 3, seed: 5, ..SyntheticOptions::default() };
+    let plain = synthetic_from_videos(&v, &ep, &o).unwrap();
+    let with = synthetic_from_videos(&v, &ep, &SyntheticOptions { body_concepts: vec![squat.clone()], ..o.clone() }).unwrap();
+    // The same programs; in every other video the squats' motion is the body concept's; the
+    // jumping jacks and the even-numbered videos are unchanged.
+    let (mut squats, mut changed) = (0, 0);
+    for (i, ((ps, pl), (s, l))) in plain.iter().zip(&with).enumerate() {
+        assert_eq!(pl.cycle_types, l.cycle_types);
+        assert!(l.cycles.iter().all(|&(a, b)| a < b && b <= s.num_frames()));
+        if i % 2 == 1 && l.cycle_types.iter().any(|c| c == "squat") {
+            squats += 1;
+            changed += usize::from(s.num_frames() != ps.num_frames() || (0..s.num_frames()).any(|t| s.frame(t) != ps.frame(t)));
+        } else {
+            assert_eq!(s.num_frames(), ps.num_frames());
+            assert!((0..s.num_frames()).all(|t| s.frame(t) == ps.frame(t)));
+        }
+    }
+    assert!(squats > 0 && changed == squats, "{changed} of {squats} videos with squats changed");
+    // A body concept the videos do not label, or one not learnt from real bodies, is refused.
+    let mut lunge = squat.clone();
+    lunge.name = "lunge".into();
+    let e = synthetic_from_videos(&v, &ep, &SyntheticOptions { body_concepts: vec![lunge], ..o.clone() }).unwrap_err().to_string();
+    assert!(e.contains("lunge") && e.contains("not labelled"), "{e}");
+    let mut flat = squat;
+    flat.space = ConceptSpace::Normalised;
+    let e = synthetic_from_videos(&v, &ep, &SyntheticOptions { body_concepts: vec![flat], ..o }).unwrap_err().to_string();
+    assert!(e.contains("real bodies"), "{e}");
 }

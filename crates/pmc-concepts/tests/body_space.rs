@@ -111,3 +111,35 @@ fn the_active_span_leaves_out_still_ends() {
     assert!(a >= 15 && a <= 25, "start {a}");
     assert!(b + 15 <= held.num_frames() && b + 25 >= held.num_frames(), "end {b} of {}", held.num_frames());
 }
+
+#[test]
+fn clip_spans_are_the_repetitions_described_as_the_action() {
+    use pmc_concepts::describe::{clip_spans, faces_left, prepare_for_learning, spans};
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/default");
+    let model = pmc_describe::Model::load_dir(&root).unwrap();
+    let mut seen_lone = false;
+    for it in &data().items {
+        let action = &it.labels.as_ref().unwrap().exercise;
+        let (prep, flipped) = prepare_for_learning(&it.sequence, true, true).unwrap();
+        // Body space, facing right; mirroring is reported.
+        assert_eq!(prep.space, pmc_motion::CoordSpace::Canonical);
+        assert!(!faces_left(&prep));
+        let (plain, never) = prepare_for_learning(&it.sequence, true, false).unwrap();
+        assert!(!never);
+        assert_eq!(flipped, faces_left(&plain));
+        let sp = clip_spans(&model, &it.sequence, &prep, action).unwrap();
+        let described: Vec<(usize, usize, String)> =
+            spans(&pmc_describe::Describer::new(&model).describe(&it.sequence).unwrap()).into_iter().filter(|s| &s.2 == action).collect();
+        assert!(sp.iter().all(|s| &s.2 == action));
+        match described.len() {
+            // A lone repetition becomes the clip's active span.
+            1 => {
+                seen_lone = true;
+                assert_eq!(sp.len(), 1);
+                assert_eq!((sp[0].0, sp[0].1), active_span(&prep));
+            }
+            _ => assert_eq!(sp, described),
+        }
+    }
+    eprintln!("a lone repetition seen: {seen_lone}");
+}

@@ -47,8 +47,15 @@ impl NearestCopy {
     /// The nearest training repetition (its own frames) to `query`; `None` when the class has no
     /// training repetition.
     pub fn nearest(&self, class: usize, query: &Poses) -> Result<Option<&Poses>> {
+        self.nearest_as(class, query, true)
+    }
+
+    /// [`NearestCopy::nearest`], the query per-frame normalised first only where `renormalise`
+    /// (false for body-space repetitions, which are compared as they are).
+    pub fn nearest_as(&self, class: usize, query: &Poses, renormalise: bool) -> Result<Option<&Poses>> {
         let Some(pool) = self.per_class.get(class) else { return Ok(None) };
-        let q = flat(&resample(&renormalise_poses(query), self.len)?);
+        let q = if renormalise { renormalise_poses(query) } else { query.clone() };
+        let q = flat(&resample(&q, self.len)?);
         let mut best: Option<(f64, &Poses)> = None;
         for (x, p) in pool {
             if x.len() != q.len() {

@@ -293,6 +293,51 @@ impl Classifier {
         Ok((feats, preds))
     }
 
+    /// Log-probabilities (log-softmax of the logits) of repetitions, one row of
+    /// `classes.len()` per repetition, in batches.
+    pub fn log_probs(&self, reps: &[&Poses]) -> Result<Vec<Vec<f64>>> {
+        let mut out = Vec::with_capacity(reps.len());
+        for chunk in reps.chunks(256) {
+            let x = self.input(chunk)?;
+            let (_, lg) = self.forward(&x)?;
+            let lp: Vec<Vec<f32>> = candle_nn::ops::log_softmax(&lg, D::Minus1).and_then(|v| v.to_vec2()).map_err(me)?;
+            out.extend(lp.into_iter().map(|r| r.into_iter().map(f64::from).collect::<Vec<f64>>()));
+        }
+        Ok(out)
+    }
+
+    /// Clip-level accuracy of labelled units grouped by `Repetition::video`: a clip's prediction
+    /// is the class with the highest log-probability summed over its units (the product of the
+    /// units' probabilities: every unit is evidence, a confident one counts more than a majority
+    /// vote would let it). Returns (overall, per class (NaN for a class with no clip), clips).
+    pub fn clip_accuracy(&self, reps: &[Repetition]) -> Result<(f64, Vec<f64>, usize)> {
+        if reps.is_empty() {
+            return Err(Error::Input("clip accuracy: no units".into()));
+        }
+        let r: Vec<&Poses> = reps.iter().map(|r| &r.poses).collect();
+        let lp = self.log_probs(&r)?;
+        let c = self.config.classes.len();
+        let mut clips: BTreeMap<usize, (usize, Vec<f64>)> = BTreeMap::new();
+        for (u, l) in reps.iter().zip(&lp) {
+            let e = clips.entry(u.video).or_insert_with(|| (u.class, vec![0.0; c]));
+            for (s, v) in e.1.iter_mut().zip(l) {
+                *s += v;
+            }
+        }
+        let mut hit = vec![0usize; c];
+        let mut tot = vec![0usize; c];
+        for (class, sum) in clips.values() {
+            let pred = (0..c).max_by(|&a, &b| sum[a].total_cmp(&sum[b])).unwrap_or(0);
+            if *class < c {
+                tot[*class] += 1;
+                hit[*class] += usize::from(pred == *class);
+            }
+        }
+        let n = clips.len();
+        let all = hit.iter().sum::<usize>() as f64 / n as f64;
+        Ok((all, (0..c).map(|k| if tot[k] == 0 { f64::NAN } else { hit[k] as f64 / tot[k] as f64 }).collect(), n))
+    }
+
     /// Accuracy on labelled repetitions, overall and per class (NaN for a class with none).
     pub fn accuracy(&self, reps: &[Repetition]) -> Result<(f64, Vec<f64>)> {
         if reps.is_empty() {

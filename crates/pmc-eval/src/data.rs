@@ -150,6 +150,155 @@ pub fn repetitions(ds: &Dataset, classes: &[String], keep: &dyn Fn(usize) -> boo
     Ok(out)
 }
 
+/// Turns clips that carry an action annotation and no labels (Penn Action's) into clip-labelled
+/// items: labels with the action's concept name ([`pmc_io::pennaction::concept_name`]: RepCount's
+/// name for the six shared exercises) as `exercise` and no repetitions, as `pmc concepts learn`
+/// does. Returns how many items it labelled.
+pub fn label_clips(ds: &mut Dataset) -> usize {
+    let mut n = 0;
+    for it in &mut ds.items {
+        if let (None, Some(act)) = (&it.labels, &it.sequence.annotation.action) {
+            it.labels = Some(Labels { exercise: pmc_io::pennaction::concept_name(act).to_string(), ..Default::default() });
+            n += 1;
+        }
+    }
+    n
+}
+
+/// Whether a dataset is clip-labelled: it has labelled items and none of them has annotated
+/// repetitions (an action per clip, no count: Penn Action after [`label_clips`]).
+pub fn is_clip_labelled(ds: &Dataset) -> bool {
+    let mut labelled = ds.items.iter().filter_map(|it| it.labels.as_ref()).peekable();
+    labelled.peek().is_some() && labelled.all(|l| l.cycles.is_empty())
+}
+
+/// What [`clip_repetitions`] did with the clips it was given.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct ClipLog {
+    /// Clips that gave units.
+    pub clips: usize,
+    /// Of those, clips the model describes as their action (units = its repetition spans).
+    pub described: usize,
+    /// Clips the model does not describe as their action (one unit: the active span).
+    pub whole: usize,
+    /// Clips mirrored to face right.
+    pub mirrored: usize,
+    /// Clips left out: not preparable, or an action outside `classes` (name: reason).
+    pub skipped: Vec<String>,
+}
+
+/// One clip's real units in the body space ([`clip_units`]).
+#[derive(Clone, Debug)]
+pub struct ClipUnits {
+    /// The item's index in its dataset.
+    pub video: usize,
+    pub name: String,
+    pub class: usize,
+    /// The clip's prepared poses (body space where it has real bodies, mirrored to face right).
+    pub poses: Poses,
+    /// Its units, half-open frame spans of `poses`.
+    pub units: Vec<(usize, usize)>,
+    /// Whether the units are the model's repetitions (false: the active span, see [`clip_units`]).
+    pub described: bool,
+}
+
+/// Real units of clip-labelled clips (Penn Action, [`label_clips`]) in the body space, the way
+/// concept learning sees them: each clip prepared by
+/// [`pmc_concepts::describe::prepare_for_learning`] (a clip with real bodies in the body space,
+/// `prepare_body`: one similarity transform per clip, no per-frame normalisation; mirrored to face
+/// right where it faces left), its units the spans
+/// [`pmc_concepts::describe::clip_spans`] gives (the repetitions the model describes as the
+/// clip's action, a lone one replaced by the active span) of at least `min_frames` frames. **Every
+/// clip counts**: a clip the model does not describe as its action (or whose spans are all
+/// shorter than `min_frames`, or whose description fails) contributes its active span
+/// ([`pmc_concepts::describe::active_span`]) as one unit (the whole clip where that is shorter
+/// than `min_frames`), so a classifier is never measured only on the clips the model already gets
+/// right. Only the items `keep` selects and whose action is one of `classes` (the others are noted
+/// in the log); `class` indexes `classes`.
+pub fn clip_units(
+    ds: &Dataset,
+    classes: &[String],
+    keep: &dyn Fn(usize) -> bool,
+    model: &pmc_describe::Model,
+    min_frames: usize,
+) -> (Vec<ClipUnits>, ClipLog) {
+    let mut out = Vec::new();
+    let mut log = ClipLog::default();
+    for (i, it) in ds.items.iter().enumerate() {
+        if !keep(i) {
+            continue;
+        }
+        let Some(l) = &it.labels else { continue };
+        let name = &it.sequence.source.name;
+        let Some(class) = classes.iter().position(|c| c == &l.exercise) else {
+            log.skipped.push(format!("{name}: action '{}' is not an evaluated class", l.exercise));
+            continue;
+        };
+        let body = pmc_concepts::describe::has_real_body(&it.sequence);
+        let (prep, flip) = match pmc_concepts::describe::prepare_for_learning(&it.sequence, body, true) {
+            Ok(p) => p,
+            Err(e) => {
+                log.skipped.push(format!("{name}: {e}"));
+                continue;
+            }
+        };
+        let poses = poses_of(&prep);
+        let n = poses.len();
+        let sp: Vec<(usize, usize)> = pmc_concepts::describe::clip_spans(model, &it.sequence, &prep, &l.exercise)
+            .unwrap_or_default()
+            .into_iter()
+            .map(|(a, b, _)| (a, b.min(n)))
+            .filter(|&(a, b)| b > a && b - a >= min_frames)
+            .collect();
+        let described = !sp.is_empty();
+        let units = if described {
+            sp
+        } else {
+            let (a, b) = pmc_concepts::describe::active_span(&prep);
+            let b = b.min(n);
+            let (a, b) = if b >= a + min_frames { (a, b) } else { (0, n) };
+            if b <= a {
+                log.skipped.push(format!("{name}: no frames"));
+                continue;
+            }
+            vec![(a, b)]
+        };
+        log.clips += 1;
+        log.described += usize::from(described);
+        log.whole += usize::from(!described);
+        log.mirrored += usize::from(flip);
+        out.push(ClipUnits { video: i, name: name.clone(), class, poses, units, described });
+    }
+    (out, log)
+}
+
+/// The units of [`clip_units`] as repetitions (`Repetition::video` = the clip's item index).
+pub fn clip_repetitions(clips: &[ClipUnits]) -> Vec<Repetition> {
+    clips
+        .iter()
+        .flat_map(|c| c.units.iter().map(move |&(a, b)| Repetition { video: c.video, class: c.class, start: a, end: b, poses: c.poses[a..b].to_vec() }))
+        .collect()
+}
+
+/// The real units of a dataset selected by `keep`: the annotated repetitions of a RepCount-style
+/// dataset (per-frame normalised, [`repetitions`]), or for a clip-labelled one ([`is_clip_labelled`])
+/// the body-space units of [`clip_units`], which need the description model. `class` indexes
+/// `classes`.
+pub fn real_units(
+    ds: &Dataset,
+    classes: &[String],
+    keep: &dyn Fn(usize) -> bool,
+    model: Option<&pmc_describe::Model>,
+    min_frames: usize,
+) -> Result<(Vec<Repetition>, Option<ClipLog>)> {
+    if !is_clip_labelled(ds) {
+        return Ok((repetitions(ds, classes, keep, min_frames)?, None));
+    }
+    let m = model.ok_or_else(|| Error::Input("clip-labelled dataset (an action per clip, no repetitions): its units need a description model".into()))?;
+    let (clips, log) = clip_units(ds, classes, keep, m, min_frames);
+    Ok((clip_repetitions(&clips), Some(log)))
+}
+
 /// The labels of a video restricted to known classes.
 pub fn labels_of(ds: &Dataset, i: usize) -> Option<&Labels> {
     ds.items.get(i).and_then(|it| it.labels.as_ref())

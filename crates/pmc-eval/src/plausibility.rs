@@ -4,7 +4,8 @@
 //! * limb length constancy: per limb (upper arms, forearms, thighs, shanks), the coefficient of
 //!   variation of its length over the clip;
 //! * joint angles (elbows, knees, hips, shoulders), per frame, in degrees;
-//! * shoulder width over torso length (mid-shoulder to mid-hip), medians over the clip's frames;
+//! * shoulder width over torso length (mid-shoulder to mid-hip), medians over all the clip's
+//!   frames (the other measures use only the frames where their joints were seen);
 //! * the mid-hip's vertical travel (max - min) over the clip's median head-to-ankle distance
 //!   (nose to mid-ankle);
 //! * the share of frames with both wrists above the head (the nose).
@@ -79,7 +80,8 @@ pub fn percentile(v: &[f64], q: f64) -> f64 {
 }
 
 /// Measures a common-13 sequence (2 frames at least, every position finite). Joints with
-/// confidence 0 are left out of the values they take part in; a value no frame can give is NaN
+/// confidence 0 are left out of the values they take part in (not of the shoulder width, see
+/// the module's list); a value no frame can give is NaN
 /// (and [`Reference`] skips it).
 pub fn measure(seq: &Sequence) -> Result<ClipMeasures> {
     if seq.layout() != Layout::Common13 {
@@ -134,10 +136,11 @@ pub fn measure(seq: &Sequence) -> Result<ClipMeasures> {
         let f = seq.frame(t);
         let sh = mid(f[1], f[2]);
         let hp = mid(f[7], f[8]);
-        if seen(t, &[1, 2, 7, 8]) {
-            widths.push(dist(f[1], f[2]));
-            torsos.push(dist(sh, hp));
-        }
+        // Every frame, seen or not: in a side view the far shoulder is hidden in most frames,
+        // and its position there (the reader's fill: interpolated, or the near shoulder's) is
+        // what concepts are learnt from; frames with both shoulders seen are the oblique ones.
+        widths.push(dist(f[1], f[2]));
+        torsos.push(dist(sh, hp));
         if seen(t, &[7, 8]) {
             hips.push(hp[1]);
         }
@@ -153,7 +156,9 @@ pub fn measure(seq: &Sequence) -> Result<ClipMeasures> {
     // A body under 1 canonical unit tall (joints stacked by an annotation) gives no travel either.
     let height = Some(percentile(&heights, 0.5)).filter(|h| *h >= 1.0).unwrap_or(f64::NAN);
     let travel = if hips.is_empty() { f64::NAN } else { hips.iter().cloned().fold(f64::MIN, f64::max) - hips.iter().cloned().fold(f64::MAX, f64::min) };
-    let shoulder_torso = percentile(&widths, 0.5) / percentile(&torsos, 0.5).max(1e-9);
+    // Likewise a torso under 1 unit long (hips and shoulders stacked by an annotation).
+    let torso = percentile(&torsos, 0.5);
+    let shoulder_torso = if torso >= 1.0 { percentile(&widths, 0.5) / torso } else { f64::NAN };
     Ok(ClipMeasures { limb_cv, angles, shoulder_torso, hip_travel: travel / height, wrists_up: up as f64 / t_n as f64 })
 }
 

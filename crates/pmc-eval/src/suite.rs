@@ -175,6 +175,15 @@ pub struct Suite<'a> {
     pub lib: &'a ConceptLibrary,
     /// Class names (the classifier's), indexing `Repetition::class`.
     pub classes: Vec<String>,
+    /// The classes evaluated (indices into `classes`, ascending): the dataset's that the
+    /// classifier knows. Generated motions are of these only; Acc is still the classifier's
+    /// argmax over all its classes.
+    pub eval: Vec<usize>,
+    /// Per class of `classes`: whether its motion lives in the body space (the library's concept
+    /// is [`pmc_concepts::ConceptSpace::Body`]): generated motion, baselines' outputs and
+    /// nearest-copy queries stay as they are; otherwise they are per-frame normalised
+    /// ([`renormalise_poses`]) into the space real repetitions were prepared in.
+    pub body: Vec<bool>,
     pub train: &'a [Repetition],
     pub test: &'a [Repetition],
     pub cases: &'a [ControlledCase],
@@ -206,6 +215,7 @@ const P_GEN: u64 = 5;
 const P_CTRL: u64 = 6;
 
 impl<'a> Suite<'a> {
+    /// The suite over every class of the classifier.
     pub fn new(
         classifier: &'a Classifier,
         lib: &'a ConceptLibrary,
@@ -214,15 +224,36 @@ impl<'a> Suite<'a> {
         cases: &'a [ControlledCase],
         opts: SuiteOptions,
     ) -> Result<Suite<'a>> {
+        let all: Vec<usize> = (0..classifier.config.classes.len()).collect();
+        Suite::with_classes(classifier, lib, &all, train, test, cases, opts)
+    }
+
+    /// The suite over the classes `eval` (indices into the classifier's classes): every held-out
+    /// and training repetition must be of one of them.
+    pub fn with_classes(
+        classifier: &'a Classifier,
+        lib: &'a ConceptLibrary,
+        eval: &[usize],
+        train: &'a [Repetition],
+        test: &'a [Repetition],
+        cases: &'a [ControlledCase],
+        opts: SuiteOptions,
+    ) -> Result<Suite<'a>> {
         let classes = classifier.config.classes.clone();
         let nc = classes.len();
+        let mut eval = eval.to_vec();
+        eval.sort_unstable();
+        eval.dedup();
+        if eval.is_empty() || eval.iter().any(|&c| c >= nc) {
+            return Err(Error::Input("suite: the evaluated classes must be some of the classifier's".into()));
+        }
         if opts.runs == 0 || opts.fid_samples < 2 || opts.div_samples == 0 || opts.mm_samples == 0 || opts.threads == 0 {
             return Err(Error::Input("suite: runs, samples and threads must be > 0 (FID needs >= 2)".into()));
         }
         if opts.cov_fs.iter().chain(&opts.gaussian_cov_fs).chain([&opts.default_cov_f]).any(|c| !(c.is_finite() && *c >= 0.0)) {
             return Err(Error::Input("suite: every cov_f must be finite and >= 0".into()));
         }
-        let missing: Vec<&String> = classes.iter().filter(|c| lib.get(c).is_err()).collect();
+        let missing: Vec<&String> = eval.iter().map(|&c| &classes[c]).filter(|c| lib.get(c).is_err()).collect();
         if !missing.is_empty() {
             return Err(Error::Input(format!(
                 "the concept library has no model of {:?} (it has {:?})",
@@ -232,22 +263,41 @@ impl<'a> Suite<'a> {
         }
         let mut test_by_class = vec![Vec::new(); nc];
         for (i, r) in test.iter().enumerate() {
-            if r.class >= nc {
-                return Err(Error::Input("suite: a repetition's class is outside the classifier's classes".into()));
+            if r.class >= nc || eval.binary_search(&r.class).is_err() {
+                return Err(Error::Input("suite: a repetition's class is outside the evaluated classes".into()));
             }
             test_by_class[r.class].push(i);
         }
-        if let Some(c) = (0..nc).find(|&c| test_by_class[c].len() < 2) {
+        if train.iter().any(|r| eval.binary_search(&r.class).is_err()) {
+            return Err(Error::Input("suite: a training repetition's class is outside the evaluated classes".into()));
+        }
+        if let Some(&c) = eval.iter().find(|&&c| test_by_class[c].len() < 2) {
             return Err(Error::Input(format!("suite: held-out pool has fewer than 2 repetitions of '{}'", classes[c])));
         }
         let nearest = NearestCopy::fit(train, nc, opts.baseline_len)?;
         let gaussian = WholeRepGaussian::fit(train, nc, classifier.config.joints, opts.baseline_len)?;
-        if let Some(c) = (0..nc).find(|&c| gaussian.per_class[c].is_none()) {
+        if let Some(&c) = eval.iter().find(|&&c| gaussian.per_class[c].is_none()) {
             return Err(Error::Input(format!("suite: fewer than 2 training repetitions of '{}'", classes[c])));
         }
         let refs: Vec<&Poses> = test.iter().map(|r| &r.poses).collect();
         let (test_feats, test_preds) = classifier.features(&refs)?;
-        Ok(Suite { classifier, lib, classes, train, test, cases, opts, nearest, gaussian, test_feats, test_preds, test_by_class })
+        let body = classes.iter().map(|c| lib.get(c).is_ok_and(|m| m.space == pmc_concepts::ConceptSpace::Body)).collect();
+        Ok(Suite { classifier, lib, classes, eval, body, train, test, cases, opts, nearest, gaussian, test_feats, test_preds, test_by_class })
+    }
+
+    /// Generated poses of `class` into the space its real repetitions are in: as they are for a
+    /// body-space class, per-frame normalised otherwise.
+    fn to_space(&self, class: usize, p: Poses) -> Poses {
+        if self.body.get(class).copied().unwrap_or(false) {
+            p
+        } else {
+            renormalise_poses(&p)
+        }
+    }
+
+    /// Whether a controlled case lives in the body space (all its classes do).
+    fn case_body(&self, case: &ControlledCase) -> bool {
+        !case.classes.is_empty() && case.classes.iter().all(|&k| self.body.get(k).copied().unwrap_or(false))
     }
 
     /// Accuracy of the classifier on the held-out real repetitions.
@@ -288,7 +338,7 @@ impl<'a> Suite<'a> {
         if b <= a {
             return Err(Error::Synthesis(format!("empty synthesised repetition of '{}'", self.classes[class])));
         }
-        Ok(renormalise_poses(&(a..b).map(|t| seq.frame(t).to_vec()).collect()))
+        Ok(self.to_space(class, (a..b).map(|t| seq.frame(t).to_vec()).collect()))
     }
 
     /// One generated repetition of `class` by `m` (not `Real`).
@@ -298,12 +348,15 @@ impl<'a> Suite<'a> {
             Method::Pmc(c, st) => self.pmc_sample(class, *c, *st, seed),
             Method::Nearest(c) => {
                 let q = self.pmc_sample(class, *c, self.opts.start, seed)?;
-                let p = self.nearest.nearest(class, &q)?.ok_or_else(|| Error::Input(format!("no training repetition of '{}'", self.classes[class])))?;
-                Ok(renormalise_poses(p))
+                let p = self
+                    .nearest
+                    .nearest_as(class, &q, !self.body[class])?
+                    .ok_or_else(|| Error::Input(format!("no training repetition of '{}'", self.classes[class])))?;
+                Ok(self.to_space(class, p.clone()))
             }
             Method::Gaussian(c, st) => {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
-                Ok(renormalise_poses(&self.gaussian.sample(class, *c, *st == StartPose::Real, None, &mut rng)?))
+                Ok(self.to_space(class, self.gaussian.sample(class, *c, *st == StartPose::Real, None, &mut rng)?))
             }
         }
     }
@@ -333,8 +386,9 @@ impl<'a> Suite<'a> {
         let div_pairs: Vec<(usize, usize)> = (0..o.div_samples).map(|_| distinct_pair(&mut r_div, n)).collect();
         let mut r_mm = ChaCha8Rng::seed_from_u64(derive_seed(o.seed, &[P_MM, run as u64]));
         let mm_pairs: Vec<Vec<(usize, usize)>> = self
-            .test_by_class
+            .eval
             .iter()
+            .map(|&c| &self.test_by_class[c])
             .map(|pool| (0..o.mm_samples).map(|_| {
                 let (a, b) = distinct_pair(&mut r_mm, pool.len());
                 (pool[a], pool[b])
@@ -358,7 +412,7 @@ impl<'a> Suite<'a> {
                 let (u, _) = self.feats_of(m, &cu, run, 1)?;
                 let (v, _) = self.feats_of(m, &cv, run, 2)?;
                 let mut mm = Vec::new();
-                for c in 0..self.classes.len() {
+                for &c in &self.eval {
                     let cs = vec![c; o.mm_samples];
                     let (a, _) = self.feats_of(m, &cs, run, 100 + 2 * c as u64)?;
                     let (b, _) = self.feats_of(m, &cs, run, 101 + 2 * c as u64)?;
@@ -386,12 +440,14 @@ impl<'a> Suite<'a> {
             let poses: Poses = (0..seq.num_frames()).map(|t| seq.frame(t).to_vec()).collect();
             Ok((poses, s.repetitions.iter().map(|r| (r.start_frame, r.end_frame, r.concept.clone())).collect()))
         };
+        let body = self.case_body(case);
+        let space = |p: Poses| if body { p } else { renormalise_poses(&p) };
         match m {
             Method::Real => Ok(case.real.clone()),
-            Method::Pmc(c, st) => Ok(renormalise_poses(&synth(*c, *st)?.0)),
+            Method::Pmc(c, st) => Ok(space(synth(*c, *st)?.0)),
             Method::Nearest(c) => {
                 let (mut poses, reps) = synth(*c, self.opts.start)?;
-                poses = renormalise_poses(&poses);
+                poses = space(poses);
                 for (a, b, concept) in reps {
                     let b = b.min(poses.len());
                     let Some(k) = self.classes.iter().position(|x| *x == concept) else { continue };
@@ -399,7 +455,7 @@ impl<'a> Suite<'a> {
                         continue;
                     }
                     let seg: Poses = poses[a..b].to_vec();
-                    if let Some(p) = self.nearest.nearest(k, &seg)? {
+                    if let Some(p) = self.nearest.nearest_as(k, &seg, !body)? {
                         let r = crate::data::resample(p, b - a)?;
                         poses.splice(a..b, r);
                     }
@@ -412,7 +468,7 @@ impl<'a> Suite<'a> {
                 for (&k, &t) in case.classes.iter().zip(&case.timing) {
                     out.extend(self.gaussian.sample(k, *c, *st == StartPose::Real, Some(t), &mut rng)?);
                 }
-                Ok(renormalise_poses(&out))
+                Ok(space(out))
             }
         }
     }

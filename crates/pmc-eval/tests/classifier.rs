@@ -83,3 +83,34 @@ fn bad_inputs_are_errors() {
     assert!(Classifier::init(c, 0).is_err());
     assert!(train(config(), &[], &TrainOptions::default(), &mut |_, _| {}).is_err());
 }
+
+#[test]
+fn log_probabilities_and_clip_accuracy() {
+    // Two units per clip: clip id = class * 2 + k / 2.
+    let reps: Vec<Repetition> = tiny_set().into_iter().map(|mut r| { r.video = r.class * 2 + r.video / 2; r }).collect();
+    let opts = TrainOptions { epochs: 60, batch: 4, lr: 3e-3, ..TrainOptions::default() };
+    let (m, _) = train(config(), &reps, &opts, &mut |_, _| {}).unwrap();
+    let poses: Vec<&Poses> = reps.iter().map(|r| &r.poses).collect();
+    let lp = m.log_probs(&poses).unwrap();
+    assert_eq!(lp.len(), reps.len());
+    for row in &lp {
+        assert_eq!(row.len(), 3);
+        let total: f64 = row.iter().map(|v| v.exp()).sum();
+        assert!((total - 1.0).abs() < 1e-4, "probabilities sum to {total}");
+    }
+    let (unit_acc, _) = m.accuracy(&reps).unwrap();
+    let (clip_acc, per, n) = m.clip_accuracy(&reps).unwrap();
+    assert_eq!(n, 6);
+    assert_eq!(per.len(), 3);
+    // A clip's prediction is the argmax of its summed log-probabilities.
+    let mut hits = 0;
+    for clip in 0..6 {
+        let rows: Vec<&Vec<f64>> = reps.iter().zip(&lp).filter(|(r, _)| r.video == clip).map(|(_, l)| l).collect();
+        let sum: Vec<f64> = (0..3).map(|c| rows.iter().map(|r| r[c]).sum()).collect();
+        let pred = (0..3).max_by(|&a, &b| sum[a].total_cmp(&sum[b])).unwrap();
+        hits += usize::from(pred == clip / 2);
+    }
+    assert!((clip_acc - hits as f64 / 6.0).abs() < 1e-12);
+    assert!(unit_acc > 0.9 && clip_acc > 0.9, "unit {unit_acc}, clip {clip_acc}");
+    assert!(m.clip_accuracy(&[]).is_err());
+}

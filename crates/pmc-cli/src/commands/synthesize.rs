@@ -39,8 +39,9 @@ pub struct Args {
     /// Output sequence: .json (pmc sequence), .npy (float32 T x J x 2, canonical) or .csv.
     #[arg(short = 'o', long = "output")]
     pub output: PathBuf,
-    /// Also render an animated GIF (each frame's width/height ratio re-estimated from limb
-    /// proportions for drawing, as the library's space is normalised per frame).
+    /// Also render an animated GIF (concepts learnt from real bodies drawn as they are; in those
+    /// learnt per-frame normalised, each frame's width/height ratio re-estimated from limb
+    /// proportions for drawing).
     #[arg(long)]
     pub gif: Option<PathBuf>,
     /// Follow the per-repetition durations of a described sequence (`pmc describe --json` output;

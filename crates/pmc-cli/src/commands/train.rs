@@ -1,7 +1,7 @@
 //! `pmc train`: trains a description model (CTC over the 2K - 1 lattice) on a labelled dataset.
 
 use super::common;
-use anyhow::{anyhow, Result};
+use anyhow::{anyhow, bail, Result};
 use pmc_describe::model::{Context, InputKind};
 use pmc_describe::recipe::{train_recipe, Augment, RecipeParams};
 use pmc_describe::train::TrainParams;
@@ -132,6 +132,13 @@ pub struct RecipeOpts {
     /// --start-poses`).
     #[arg(long, default_value_t = pmc_concepts::library::DEFAULT_START_POSES)]
     pub synthetic_start_poses: pmc_concepts::StartPoses,
+    /// A concept library whose concepts learnt from real bodies (`pmc concepts learn
+    /// ../shared/data/repcount_dev ../shared/data/penn_action -o LIB`) stand in for those learnt
+    /// from the training videos in the synthesised videos, so the network also reads motion with
+    /// true proportions (what `pmc synthesize` makes with such a library); its other concepts are
+    /// not used.
+    #[arg(long, value_name = "LIB")]
+    pub synthetic_bodies: Option<PathBuf>,
     /// Print one line per epoch to stderr.
     #[arg(long)]
     pub verbose: bool,
@@ -163,7 +170,28 @@ impl RecipeOpts {
             (None, None) => DEFAULT_SYNTHETIC,
         };
         let val = if videos > 0 { self.synthetic_val } else { 0 };
-        Ok((pmc_concepts::augment::SyntheticOptions { videos: videos + val, seed, start: self.synthetic_start, groups: self.synthetic_groups as usize, start_poses: self.synthetic_start_poses, ..Default::default() }, val))
+        let body_concepts = match &self.synthetic_bodies {
+            Some(path) if videos == 0 => bail!("{}: --synthetic-bodies needs synthesised training videos (--synthetic 0 asks for none)", path.display()),
+            Some(path) => {
+                let lib = pmc_concepts::ConceptLibrary::load(path).map_err(|e| anyhow!("{e}"))?;
+                let body: Vec<pmc_concepts::ConceptModel> = lib.concepts.into_iter().filter(|c| c.space == pmc_concepts::ConceptSpace::Body).collect();
+                if body.is_empty() {
+                    bail!("{}: --synthetic-bodies: the library has no concept learnt from real bodies", path.display());
+                }
+                body
+            }
+            None => Vec::new(),
+        };
+        let so = pmc_concepts::augment::SyntheticOptions {
+            videos: videos + val,
+            seed,
+            start: self.synthetic_start,
+            groups: self.synthetic_groups as usize,
+            start_poses: self.synthetic_start_poses,
+            body_concepts,
+            ..Default::default()
+        };
+        Ok((so, val))
     }
 }
 
