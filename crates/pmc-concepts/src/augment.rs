@@ -38,9 +38,8 @@ pub struct SyntheticOptions {
     /// Start poses that library stores ([`LearnParams::start_poses`]).
     pub start_poses: StartPoses,
     /// Concepts learnt from real bodies ([`crate::ConceptSpace::Body`], e.g. from Penn Action's
-    /// clips) that stand in for the ones [`synthetic_from_videos`] learns of the same name in
-    /// every other video (the odd-numbered ones), so the network reads synthesised motion with
-    /// true proportions as well as in the training videos' own space; empty = none.
+    /// clips) that stand in for the ones [`synthetic_from_videos`] learns of the same name, so
+    /// the network reads synthesised motion with true proportions; empty = none.
     pub body_concepts: Vec<crate::ConceptModel>,
     pub seed: u64,
 }
@@ -56,13 +55,6 @@ impl Default for SyntheticOptions {
 /// `idle_from`: prepared, labelled real videos whose unlabelled lead-in / lead-out frames pad the
 /// synthesised motion ([`SyntheticOptions::max_idle`]); empty = none.
 pub fn synthetic_videos(lib: &ConceptLibrary, idle_from: &[(Sequence, Labels)], opts: &SyntheticOptions) -> Result<Vec<(Sequence, Labels)>> {
-    synthetic_videos_from(&[lib], idle_from, opts)
-}
-
-/// [`synthetic_videos`] with video `i` synthesised from `libs[i % libs.len()]` (libraries with the
-/// same concept names: the programs do not depend on which one a video uses).
-fn synthetic_videos_from(libs: &[&ConceptLibrary], idle_from: &[(Sequence, Labels)], opts: &SyntheticOptions) -> Result<Vec<(Sequence, Labels)>> {
-    let Some(lib) = libs.first() else { return Ok(Vec::new()) };
     let (lo, hi) = opts.cov_f;
     if !(lo.is_finite() && hi.is_finite() && lo > 0.0 && hi >= lo) {
         return Err(Error::Option(format!("synthetic cov_f range must satisfy 0 < lo <= hi, got {lo}..{hi}")));
@@ -75,7 +67,7 @@ fn synthetic_videos_from(libs: &[&ConceptLibrary], idle_from: &[(Sequence, Label
         let cov_f = (lo.ln() + (hi.ln() - lo.ln()) * rng.random::<f64>()).exp();
         let hold = rng.random_range(0..=opts.max_hold);
         let so = SynthOptions { seed: opts.seed.wrapping_mul(7919).wrapping_add(i as u64), cov_f, hold, start: opts.start, ..SynthOptions::default() };
-        let syn = synthesize(libs[i % libs.len()], &prog, &so)?;
+        let syn = synthesize(lib, &prog, &so)?;
         let mut seq = pmc_describe::features::prepare(&syn.sequence()?)?;
         let mut offset = 0;
         if opts.max_idle > 0 {
@@ -155,9 +147,9 @@ fn append_faded(seq: &mut Sequence, next: &Sequence) -> Result<usize> {
 
 /// A concept library learnt from prepared, labelled videos' annotated repetitions (cut with
 /// `extract`, left-facing videos mirrored, default [`LearnParams`] but `opts.groups`), then
-/// [`synthetic_videos`]; with `opts.body_concepts`, every other video from a copy of the library
-/// whose concepts of those names are replaced by them. A body concept the videos do not label is
-/// an error: the network would be trained on a concept it has no real example of.
+/// [`synthetic_videos`], the library's concepts of the names in `opts.body_concepts` replaced by
+/// those. A body concept the videos do not label is an error: the network would be trained on a
+/// concept it has no real example of.
 pub fn synthetic_from_videos(
     videos: &[(Sequence, Labels)],
     extract: &ExtractParams,
@@ -173,19 +165,15 @@ pub fn synthetic_from_videos(
         extract: *extract,
         ..LearnOptions::default()
     };
-    let (lib, _) = learn_with(&ds, None, &lo, "synthetic training videos: annotated repetitions of the training videos")?;
-    if opts.body_concepts.is_empty() {
-        return synthetic_videos(&lib, videos, opts);
-    }
-    let mut body = lib.clone();
+    let (mut lib, _) = learn_with(&ds, None, &lo, "synthetic training videos: annotated repetitions of the training videos")?;
     for c in &opts.body_concepts {
         if c.space != crate::ConceptSpace::Body {
             return Err(Error::Option(format!("concept '{}' of the real-body library was not learnt from real bodies", c.name)));
         }
-        match body.concepts.iter_mut().find(|k| k.name == c.name) {
+        match lib.concepts.iter_mut().find(|k| k.name == c.name) {
             Some(k) => *k = c.clone(),
             None => return Err(Error::Option(format!("real-body concept '{}' is not labelled in the training videos", c.name))),
         }
     }
-    synthetic_videos_from(&[&lib, &body], videos, opts)
+    synthetic_videos(&lib, videos, opts)
 }

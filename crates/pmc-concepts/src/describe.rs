@@ -246,7 +246,9 @@ pub fn prepare_for_learning(seq: &Sequence, body: bool, one_facing: bool) -> Res
 /// door of a clip's occurrences: concept learning ([`learn_with`]) and the evaluation's real clip
 /// repetitions (`pmc-eval`) both call it.
 pub fn clip_spans(model: &Model, seq: &Sequence, prep: &Sequence, action: &str) -> std::result::Result<Vec<(usize, usize, String)>, pmc_describe::DescribeError> {
-    let d = Describer::new(model).describe(seq)?;
+    // The clip's label says what it is: no block is called `unknown` (an open vocabulary's
+    // threshold is for inputs whose concept nobody gave).
+    let d = Describer::new(model).min_confidence(0.0).describe(seq)?;
     let mut sp: Vec<(usize, usize, String)> = spans(&d).into_iter().filter(|x| x.2 == action).collect();
     if sp.len() == 1 {
         let (a, b) = active_span(prep);

@@ -528,9 +528,9 @@ const ONE_WAY_MIN_FRACTION: f64 = 0.4;
 /// elsewhere and comes back between repetitions) rather than a cycle that returns to its start
 /// pose (every exercise). Read from the means of its Gaussians: the summed mean P3 - P0 of its
 /// primitives against the extent of the mean path. On Penn Action's concepts learnt in the body
-/// space the cycles end 0.04-0.39 of their extent from the start (jumping jacks 23 units), the
-/// single movements 0.46-0.98 (40-400 units); RepCount's normalised concepts at most 0.45 and 42
-/// units (docs/results.md).
+/// space the exercises end 0.04-0.39 of their extent from the start (at most 23 units), six
+/// sports 0.46-0.96 (41-396 units); RepCount's normalised concepts at most 0.45 and 42 units
+/// (docs/results.md).
 pub fn is_one_way(c: &ConceptModel, joints: usize) -> bool {
     let mut cur = vec![[0.0f64; 2]; joints];
     let mut extent = vec![0.0f64; joints];

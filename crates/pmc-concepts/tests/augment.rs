@@ -85,13 +85,12 @@ fn body_concepts_stand_in_for_the_learnt_ones() {
     let o = SyntheticOptions { videos: 8, max_count: 3, seed: 5, ..SyntheticOptions::default() };
     let plain = synthetic_from_videos(&v, &ep, &o).unwrap();
     let with = synthetic_from_videos(&v, &ep, &SyntheticOptions { body_concepts: vec![squat.clone()], ..o.clone() }).unwrap();
-    // The same programs; in every other video the squats' motion is the body concept's; the
-    // jumping jacks and the even-numbered videos are unchanged.
+    // The same programs; the squats' motion is the body concept's, the jumping jacks' unchanged.
     let (mut squats, mut changed) = (0, 0);
-    for (i, ((ps, pl), (s, l))) in plain.iter().zip(&with).enumerate() {
+    for ((ps, pl), (s, l)) in plain.iter().zip(&with) {
         assert_eq!(pl.cycle_types, l.cycle_types);
         assert!(l.cycles.iter().all(|&(a, b)| a < b && b <= s.num_frames()));
-        if i % 2 == 1 && l.cycle_types.iter().any(|c| c == "squat") {
+        if l.cycle_types.iter().any(|c| c == "squat") {
             squats += 1;
             changed += usize::from(s.num_frames() != ps.num_frames() || (0..s.num_frames()).any(|t| s.frame(t) != ps.frame(t)));
         } else {

@@ -414,8 +414,9 @@ pub fn run_synthesis(a: SynthesisArgs) -> Result<()> {
             }
             bar.inc(1);
             let name = it.sequence.source.name.clone();
-            // The description `pmc describe` gives (CTC decoding plus the count refinement).
-            let d = match pmc_describe::Describer::new(&model).describe(&it.sequence).with_context(|| name.clone()) {
+            // The description `pmc describe` gives (CTC decoding plus the count refinement),
+            // every block named by its concept (an `unknown` one could not be synthesised).
+            let d = match pmc_describe::Describer::new(&model).min_confidence(0.0).describe(&it.sequence).with_context(|| name.clone()) {
                 Ok(d) => d,
                 Err(e) => {
                     skipped.push(format!("{e:#}"));
