@@ -230,6 +230,5 @@ fn penn_clips_need_a_model_that_knows_their_actions() {
     assert!(pmc_in(&d, &["simulate", "-o", "lunges", "--sequences", "4", "--exercises", "lunge", "--multi-fraction", "0", "--quiet"]).status.success());
     let o = pmc_in(&d, &["eval", "synthesis", "lunges", "--classifier", cls.to_str().unwrap(), "--runs", "1"]);
     one_line(&o, &["classifier knows none", "lunge"]);
-    one_line(&pmc_in(&d, &["eval", "train-classifier", p, "--crop", "0.7", "-o", "c2"]), &["--crop"]);
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -109,10 +109,7 @@ pub struct TrainClassifierArgs {
     /// Training epochs.
     #[arg(long, default_value_t = 40, value_parser = super::common::at_most::<10_000>)]
     pub epochs: usize,
-    /// Random crop of up to this fraction at either end of a repetition before resampling.
-    #[arg(long, default_value_t = 0.1)]
-    pub crop: f64,
-    /// GRU hidden size.
+    /// GRU hidden size (smaller trains faster).
     #[arg(long, default_value_t = 128, value_parser = super::common::at_most::<4096>)]
     pub hidden: usize,
     /// Seed of the initialisation and draws (same seed, same classifier).
@@ -179,9 +176,6 @@ pub fn run_train(a: TrainClassifierArgs) -> Result<()> {
         .inputs(a.model.as_deref())
         .dir(&a.output, pmc_io::MODEL_DIR)
         .prepare()?;
-    if !(0.0..0.5).contains(&a.crop) {
-        bail!("--crop must be in [0, 0.5), got {}", a.crop);
-    }
     let sources: Vec<Source> = a.datasets.iter().map(|p| read_source(p)).collect::<Result<_>>()?;
     let mut model = None;
     for (p, s) in a.datasets.iter().zip(&sources) {
@@ -223,7 +217,7 @@ pub fn run_train(a: TrainClassifierArgs) -> Result<()> {
         tr_all.extend(tr.iter().cloned());
         parts.push((sp, tr.len(), te, tlog, hlog));
     }
-    let opts = TrainOptions { epochs: a.epochs, seed: a.seed, crop: a.crop, ..TrainOptions::default() };
+    let opts = TrainOptions { epochs: a.epochs, seed: a.seed, ..TrainOptions::default() };
     let mut cfg = ClassifierConfig::new(classes.clone(), pmc_describe::features::LAYOUT.num_joints());
     cfg.hidden = a.hidden;
     let (mut clf, rep) = train(cfg, &tr_all, &opts, &mut |e, l| eprintln!("epoch {e:>3}  loss {l:.4}"))?;
