@@ -150,23 +150,8 @@ pub fn repetitions(ds: &Dataset, classes: &[String], keep: &dyn Fn(usize) -> boo
     Ok(out)
 }
 
-/// Turns clips that carry an action annotation and no labels (Penn Action's) into clip-labelled
-/// items: labels with the action's concept name ([`pmc_io::pennaction::concept_name`]: RepCount's
-/// name for the six shared exercises) as `exercise` and no repetitions, as `pmc concepts learn`
-/// does. Returns how many items it labelled.
-pub fn label_clips(ds: &mut Dataset) -> usize {
-    let mut n = 0;
-    for it in &mut ds.items {
-        if let (None, Some(act)) = (&it.labels, &it.sequence.annotation.action) {
-            it.labels = Some(Labels { exercise: pmc_io::pennaction::concept_name(act).to_string(), ..Default::default() });
-            n += 1;
-        }
-    }
-    n
-}
-
 /// Whether a dataset is clip-labelled: it has labelled items and none of them has annotated
-/// repetitions (an action per clip, no count: Penn Action after [`label_clips`]).
+/// repetitions (an action per clip, no count: Penn Action after `pmc_io::pennaction::label_clips`).
 pub fn is_clip_labelled(ds: &Dataset) -> bool {
     let mut labelled = ds.items.iter().filter_map(|it| it.labels.as_ref()).peekable();
     labelled.peek().is_some() && labelled.all(|l| l.cycles.is_empty())
@@ -202,7 +187,7 @@ pub struct ClipUnits {
     pub described: bool,
 }
 
-/// Real units of clip-labelled clips (Penn Action, [`label_clips`]) in the body space, the way
+/// Real units of clip-labelled clips (Penn Action, `pmc_io::pennaction::label_clips`) in the body space, the way
 /// concept learning sees them: each clip prepared by
 /// [`pmc_concepts::describe::prepare_for_learning`] (a clip with real bodies in the body space,
 /// `prepare_body`: one similarity transform per clip, no per-frame normalisation; mirrored to face

@@ -3,7 +3,8 @@
 //! `../shared/data/penn_action` (skipped with a printed reason where it is absent). Run in
 //! release mode.
 
-use pmc_eval::data::{clip_repetitions, clip_units, classes_of, is_clip_labelled, label_clips, real_units, split};
+use pmc_eval::data::{clip_repetitions, clip_units, classes_of, is_clip_labelled, real_units, split};
+use pmc_io::pennaction::label_clips;
 use pmc_motion::Dataset;
 use std::path::PathBuf;
 

@@ -69,6 +69,20 @@ pub fn concept_name(action: &str) -> &str {
     SHARED_WITH_REPCOUNT.iter().find(|(p, _)| *p == action).map_or(action, |(_, r)| r)
 }
 
+/// Turns clips that carry an action annotation and no labels (Penn Action's) into clip-labelled
+/// items: labels with the action's [`concept_name`] as `exercise` and no repetitions (what
+/// `pmc concepts learn` and the synthesis evaluation learn from). Returns how many it labelled.
+pub fn label_clips(ds: &mut Dataset) -> usize {
+    let mut n = 0;
+    for it in &mut ds.items {
+        if let (None, Some(act)) = (&it.labels, &it.sequence.annotation.action) {
+            it.labels = Some(pmc_motion::Labels { exercise: concept_name(act).to_string(), ..Default::default() });
+            n += 1;
+        }
+    }
+    n
+}
+
 /// Whether `bytes` start like a MATLAB 5 MAT-file.
 pub(crate) fn looks_like(bytes: &[u8]) -> bool {
     bytes.starts_with(HEADER_TEXT)

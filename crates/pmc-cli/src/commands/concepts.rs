@@ -194,12 +194,7 @@ fn learn(a: LearnArgs) -> Result<()> {
     for path in &a.datasets {
         let mut d = common::read(path, a.format)?;
         // Clips with an action label only (Penn Action) become clip-labelled items.
-        for it in &mut d.items {
-            if let (None, Some(act)) = (&it.labels, &it.sequence.annotation.action) {
-                it.labels = Some(pmc_motion::Labels { exercise: pmc_io::pennaction::concept_name(act).to_string(), ..Default::default() });
-                clips += 1;
-            }
-        }
+        clips += pmc_io::pennaction::label_clips(&mut d);
         names.push(path.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_default());
         ds.items.extend(d.items);
     }

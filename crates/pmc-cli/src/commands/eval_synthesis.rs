@@ -14,7 +14,7 @@ use pmc_concepts::describe::{learn_from_dataset, learn_with, spans, LearnOptions
 use pmc_concepts::{ConceptLibrary, LearnParams};
 use pmc_describe::model::Model;
 use pmc_eval::classifier::{train, Classifier, ClassifierConfig, TrainOptions};
-use pmc_eval::data::{classes_of, clip_repetitions, clip_units, label_clips, poses_of, prepare, real_units, repetitions, split};
+use pmc_eval::data::{classes_of, clip_repetitions, clip_units, poses_of, prepare, real_units, repetitions, split};
 use pmc_eval::suite::{markdown, ControlledCase, Suite, SuiteOptions};
 use pmc_motion::Dataset;
 use std::path::{Path, PathBuf};
@@ -136,7 +136,7 @@ fn read_source(path: &Path) -> Result<Source> {
     let name = path.file_name().map(|s| s.to_string_lossy().to_string()).unwrap_or_else(|| path.display().to_string());
     if pmc_io::pennaction::is_pennaction_dir(path) {
         let mut ds = pmc_io::pennaction::read_pennaction_dir(path).with_context(|| format!("reading {}", path.display()))?;
-        if label_clips(&mut ds) == 0 {
+        if pmc_io::pennaction::label_clips(&mut ds) == 0 {
             bail!("{}: no clip carries an action label", path.display());
         }
         return Ok(Source { name, ds, clips: true });
@@ -203,16 +203,8 @@ pub fn run_train(a: TrainClassifierArgs) -> Result<()> {
             "{}: split (every {}th per class held out): {} training {what} ({} {unit}), {} held-out {what} ({} {unit})",
             s.name, a.split_every, sp.train.len(), tr.len(), sp.test.len(), te.len()
         );
-        for (side, log) in [("training", &tlog), ("held-out", &hlog)] {
-            if let Some(l) = log {
-                eprintln!(
-                    "  {side} clips: {} described as their action, {} as one active span (not described so), {} mirrored, {} skipped",
-                    l.described, l.whole, l.mirrored, l.skipped.len()
-                );
-                for k in &l.skipped {
-                    eprintln!("    skipped {k}");
-                }
-            }
+        if let (Some(t), Some(h)) = (&tlog, &hlog) {
+            print_clip_logs(t, h);
         }
         tr_all.extend(tr.iter().cloned());
         parts.push((sp, tr.len(), te, tlog, hlog));
@@ -300,6 +292,19 @@ pub fn run_train(a: TrainClassifierArgs) -> Result<()> {
     outputs.commit()?;
     eprintln!("wrote {}", a.output.display());
     Ok(())
+}
+
+/// What [`clip_units`] did with the training and the held-out clips, on stderr.
+fn print_clip_logs(train: &pmc_eval::data::ClipLog, heldout: &pmc_eval::data::ClipLog) {
+    for (side, l) in [("training", train), ("held-out", heldout)] {
+        eprintln!(
+            "  {side} clips: {} described as their action, {} as one active span (not described so), {} mirrored, {} skipped",
+            l.described, l.whole, l.mirrored, l.skipped.len()
+        );
+        for k in &l.skipped {
+            eprintln!("    skipped {k}");
+        }
+    }
 }
 
 fn truncate(s: &str, n: usize) -> String {
@@ -515,12 +520,7 @@ fn run_synthesis_clips(
         te.len(),
         t0.elapsed().as_secs_f64()
     );
-    for (side, log) in [("training", &tr_log), ("held-out", &te_log)] {
-        eprintln!("  {side} clips: {} described as their action, {} as one active span, {} mirrored", log.described, log.whole, log.mirrored);
-        for k in &log.skipped {
-            eprintln!("    skipped {k}");
-        }
-    }
+    print_clip_logs(&tr_log, &te_log);
 
     let t0 = Instant::now();
     let (lib, lib_note) = match &a.concepts {
