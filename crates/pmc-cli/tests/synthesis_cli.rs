@@ -122,6 +122,7 @@ fn eval_synthesis_reports_both_start_poses() {
             "pmc cov_f=1",
             "pmc cov_f=0.01 start=gaussian",
             "nearest-copy",
+            "training repetitions",
             "whole-rep gaussian cov_f=0.01",
             "whole-rep gaussian cov_f=1",
             "whole-rep gaussian cov_f=0.01 start=real"
@@ -133,6 +134,9 @@ fn eval_synthesis_reports_both_start_poses() {
     assert!(mm("pmc cov_f=0.01") > 2.0 * mm("pmc cov_f=0.01 start=gaussian"), "{out}");
     assert!((mm("pmc cov_f=0.01") / mm("real") - 1.0).abs() <= 0.25, "{out}");
     assert!(mm("whole-rep gaussian cov_f=0.01 start=real") > 3.0 * mm("whole-rep gaussian cov_f=0.01"), "{out}");
+    // Training repetitions are real motion: recognised about as well as the held-out ones.
+    let acc = |name: &str| rows.iter().find(|r| r["name"] == name).unwrap()["acc"]["mean"].as_f64().unwrap();
+    assert!(acc("training repetitions") >= acc("real") - 0.05, "{out}");
     assert!(v["controlled"].as_array().unwrap().is_empty());
 }
 

@@ -2,7 +2,7 @@
 //! occurrences from annotated spans or from `pmc-describe`'s forced alignment of each transcript,
 //! and learning a library from a labelled dataset.
 
-use crate::library::{ConceptLibrary, LearnParams, Occurrence};
+use crate::library::{ConceptLibrary, ConceptMode, ConceptModel, LearnParams, Occurrence};
 use crate::{Error, Result};
 use pmc_describe::{Block, Describer, Description, Model, Repetition};
 use pmc_motion::{Dataset, Labels, Sequence};
@@ -284,7 +284,8 @@ pub struct LearnLog {
     pub aligned: usize,
     /// Sequences mirrored to face right.
     pub mirrored: usize,
-    /// Clip occurrences left out for a camera view other than their concept's commonest.
+    /// Clip occurrences left out for a camera view of their concept with fewer than
+    /// [`MIN_VIEW_OCCURRENCES`] occurrences (each other view is learnt as further groups).
     pub other_views: usize,
 }
 
@@ -297,6 +298,60 @@ pub fn view_class(v: &str) -> &'static str {
         "back" => "back",
         _ => "other",
     }
+}
+
+/// A camera view other than a concept's commonest is learnt under the concept's name, this tag
+/// and the view (a valid concept name, so the library's checks hold until [`merge_views`]).
+const VIEW_TAG: &str = "--view-";
+
+/// Occurrences a further camera view of a concept needs to be learnt (fewer are left out).
+pub const MIN_VIEW_OCCURRENCES: usize = 5;
+
+/// A concept name without its view tag.
+fn base_name(name: &str) -> &str {
+    name.split_once(VIEW_TAG).map_or(name, |(b, _)| b)
+}
+
+/// Folds every view-tagged concept of `lib` into its concept as further groups, each marked with
+/// its view and, where it differs, its own primitives per repetition; a view whose concept's
+/// commonest view was filtered out entirely becomes the concept itself.
+fn merge_views(lib: &mut ConceptLibrary) {
+    let (tagged, plain): (Vec<ConceptModel>, Vec<ConceptModel>) = lib.concepts.drain(..).partition(|c| c.name.contains(VIEW_TAG));
+    lib.concepts = plain;
+    for t in tagged {
+        let (base, view) = t.name.split_once(VIEW_TAG).map(|(b, v)| (b.to_string(), v.to_string())).unwrap_or_default();
+        let groups: Vec<ConceptMode> = (0..=t.modes.len())
+            .filter_map(|i| t.mode(i))
+            .zip(std::iter::once(t.report.after_similarity).chain(t.modes.iter().map(|m| m.occurrences)))
+            .map(|(m, n)| ConceptMode {
+                occurrences: n.max(1),
+                start_pose: m.start_pose.clone(),
+                start_poses: m.start_poses.clone(),
+                primitives: m.primitives.clone(),
+                length: Some(m.length),
+                view: Some(view.clone()),
+            })
+            .collect();
+        match lib.concepts.iter_mut().find(|c| c.name == base) {
+            Some(c) => {
+                for mut g in groups {
+                    if g.length == Some(c.length) {
+                        g.length = None;
+                    }
+                    c.report.group_sizes.push(g.occurrences);
+                    c.modes.push(g);
+                }
+            }
+            None => {
+                let mut c = t.clone();
+                c.name = base;
+                c.view = Some(view);
+                lib.concepts.push(c);
+            }
+        }
+    }
+    lib.concepts.sort_by(|a, b| a.name.cmp(&b.name));
+    lib.excluded.retain(|r| !r.name.contains(VIEW_TAG));
 }
 
 /// Learns a library from a labelled dataset. The annotated repetitions are the references of the
@@ -367,29 +422,38 @@ pub fn learn_with(
             }
         }
     }
-    // A concept's clip occurrences that carry a view keep its commonest one: averaging a golf
-    // swing seen from behind with one seen from the side gives neither.
+    // A concept's clip occurrences are learnt per camera view (averaging a golf swing seen from
+    // behind with one seen from the side gives neither): the commonest view under the concept's
+    // name, every other view with at least MIN_VIEW_OCCURRENCES under a tagged name that
+    // [`merge_views`] turns into further groups of the concept; rarer views are left out.
     if !clip_views.is_empty() {
         for set in aligned.iter_mut() {
-            let mut counts: std::collections::BTreeMap<(&str, &str), usize> = std::collections::BTreeMap::new();
+            let mut counts: std::collections::BTreeMap<(String, &'static str), usize> = std::collections::BTreeMap::new();
             for o in set.iter() {
                 if let Some(v) = clip_views.get(&o.source) {
-                    *counts.entry((o.concept.as_str(), *v)).or_default() += 1;
+                    *counts.entry((o.concept.clone(), *v)).or_default() += 1;
                 }
             }
             let mut best: std::collections::BTreeMap<String, (&'static str, usize)> = std::collections::BTreeMap::new();
-            for ((c, v), n) in counts {
-                let e = best.entry(c.to_string()).or_insert((v, 0));
-                if n > e.1 {
-                    *e = (v, n);
+            for ((c, v), n) in &counts {
+                let e = best.entry(c.clone()).or_insert((v, 0));
+                if *n > e.1 {
+                    *e = (v, *n);
                 }
             }
             let before = set.len();
             set.retain(|o| match (clip_views.get(&o.source), best.get(&o.concept)) {
-                (Some(v), Some((keep, _))) => v == keep,
+                (Some(v), Some((keep, _))) => v == keep || counts[&(o.concept.clone(), *v)] >= MIN_VIEW_OCCURRENCES,
                 _ => true,
             });
             log.other_views += before - set.len();
+            for o in set.iter_mut() {
+                if let (Some(v), Some((keep, _))) = (clip_views.get(&o.source), best.get(&o.concept)) {
+                    if v != keep {
+                        o.concept = format!("{}{VIEW_TAG}{v}", o.concept);
+                    }
+                }
+            }
             kept_view.extend(best.into_iter().map(|(c, (v, _))| (c, v)));
         }
     }
@@ -416,11 +480,11 @@ pub fn learn_with(
             (occ, refs)
         })
         .collect();
-    let body_names: std::collections::BTreeSet<String> = sets[1].0.iter().map(|o| o.concept.clone()).collect();
+    let body_names: std::collections::BTreeSet<String> = sets[1].0.iter().map(|o| base_name(&o.concept).to_string()).collect();
     let mut parts: Vec<ConceptLibrary> = Vec::new();
     for (k, (occ, refs)) in sets.iter().enumerate() {
         // A concept with real-body occurrences is learnt from those alone.
-        let occ: Vec<Occurrence> = occ.iter().filter(|o| k == 1 || !body_names.contains(&o.concept)).cloned().collect();
+        let occ: Vec<Occurrence> = occ.iter().filter(|o| k == 1 || !body_names.contains(base_name(&o.concept))).cloned().collect();
         if occ.is_empty() {
             continue;
         }
@@ -431,6 +495,7 @@ pub fn learn_with(
                 c.view = kept_view.get(&c.name).map(|v| v.to_string());
             }
         }
+        merge_views(&mut lib);
         parts.push(lib);
     }
     let mut lib = parts.remove(0);
@@ -443,4 +508,83 @@ pub fn learn_with(
     lib.excluded.retain(|r| !learnt.contains(&r.name));
     lib.validate()?;
     Ok((lib, log))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::library::{ConceptReport, Gaussian};
+
+    /// A concept of `length` primitives that moves every joint right by `dx` per primitive.
+    fn concept(name: &str, length: usize, dx: f64, occurrences: usize) -> ConceptModel {
+        let g = |mean: Vec<f64>| Gaussian { var: vec![1.0; mean.len()], mean };
+        let prim = || {
+            let mut m: Vec<f64> = (0..13).flat_map(|_| [dx / 3.0, 0.0, 2.0 * dx / 3.0, 0.0, dx, 0.0]).collect();
+            m.push(10.0);
+            g(m)
+        };
+        let pose: Vec<f64> = (0..13).flat_map(|k| [200.0 + dx, 100.0 + 25.0 * k as f64]).collect();
+        ConceptModel {
+            name: name.into(),
+            length,
+            start_pose: g(pose.clone()),
+            start_poses: vec![pose],
+            primitives: (0..length).map(|_| prim()).collect(),
+            report: ConceptReport { after_similarity: occurrences, ..ConceptReport::default() },
+            modes: Vec::new(),
+            space: crate::ConceptSpace::Body,
+            view: None,
+        }
+    }
+
+    fn library(concepts: Vec<ConceptModel>) -> ConceptLibrary {
+        ConceptLibrary {
+            format: crate::library::FORMAT.into(),
+            layout: pmc_motion::Layout::Common13,
+            fps: 30.0,
+            provenance: String::new(),
+            params: LearnParams::default(),
+            concepts,
+            excluded: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn camera_views_become_groups_and_split_back() {
+        let mut side = concept("golf_swing", 3, 10.0, 12);
+        side.view = Some("side".into());
+        let back = concept(&format!("golf_swing{VIEW_TAG}back"), 2, -10.0, 6);
+        // A concept whose commonest view was filtered out: its other view stands for it.
+        let front_only = concept(&format!("bowl{VIEW_TAG}front"), 2, 5.0, 7);
+        let mut lib = library(vec![back, side, front_only]);
+        merge_views(&mut lib);
+        lib.validate().unwrap();
+        assert_eq!(lib.names(), vec!["bowl", "golf_swing"]);
+        let golf = lib.get("golf_swing").unwrap();
+        assert_eq!((golf.length, golf.view.as_deref(), golf.modes.len()), (3, Some("side"), 1));
+        assert_eq!((golf.modes[0].length, golf.modes[0].view.as_deref(), golf.modes[0].occurrences), (Some(2), Some("back"), 6));
+        assert_eq!(golf.report.group_sizes, vec![6]);
+        let back = golf.mode(1).unwrap();
+        assert_eq!((back.length, back.primitives.len(), back.view.as_deref()), (2, 2, Some("back")));
+        assert_eq!(lib.get("bowl").unwrap().view.as_deref(), Some("front"));
+        // Synthesis reads either group: a back-view block has two primitives per repetition.
+        let program = crate::Program { blocks: vec![crate::BlockSpec { concept: "golf_swing".into(), count: 2 }] };
+        let lengths: std::collections::BTreeSet<usize> = (0..16)
+            .map(|seed| {
+                let s = crate::synthesize(&lib, &program, &crate::SynthOptions { seed, ..crate::SynthOptions::default() }).unwrap();
+                s.repetitions[0].primitives.1 - s.repetitions[0].primitives.0
+            })
+            .collect();
+        assert!(lengths.contains(&3) && lengths.iter().any(|&l| l < 3), "{lengths:?}");
+        // One view at a time again.
+        let views = golf.split_views();
+        assert_eq!(views.len(), 2);
+        assert_eq!((views[0].view.as_deref(), views[0].length, views[0].modes.len()), (Some("side"), 3, 0));
+        assert_eq!((views[1].view.as_deref(), views[1].length, views[1].report.after_similarity), (Some("back"), 2, 6));
+        assert_eq!(lib.get("bowl").unwrap().split_views().len(), 1);
+        // A group whose length disagrees with its primitive models is refused on load.
+        let mut bad = lib.clone();
+        bad.concepts[1].modes[0].length = Some(3);
+        assert!(bad.validate().unwrap_err().to_string().contains("golf_swing (group 2)"));
+    }
 }

@@ -168,7 +168,8 @@ impl std::fmt::Display for ConceptSpace {
     }
 }
 
-/// A further group of one concept's occurrences (same l*_c): one more camera view or style.
+/// A further group of one concept's occurrences: one more style, or one more camera view (which
+/// has its own l*_c where its occurrences' commonest primitive count differs).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ConceptMode {
     /// Occurrences the group was fitted on.
@@ -177,6 +178,12 @@ pub struct ConceptMode {
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub start_poses: Vec<Vec<f64>>,
     pub primitives: Vec<Gaussian>,
+    /// Its primitives per repetition where they are not the concept's (a group of another view).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub length: Option<usize>,
+    /// Its camera view where it is not the concept's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub view: Option<String>,
 }
 
 impl ConceptModel {
@@ -188,15 +195,53 @@ impl ConceptModel {
         let m = self.modes.get(i - 1)?;
         Some(std::borrow::Cow::Owned(ConceptModel {
             name: self.name.clone(),
-            length: self.length,
+            length: m.length.unwrap_or(self.length),
             start_pose: m.start_pose.clone(),
             start_poses: m.start_poses.clone(),
             primitives: m.primitives.clone(),
             report: self.report.clone(),
             modes: Vec::new(),
             space: self.space,
-            view: self.view.clone(),
+            view: m.view.clone().or_else(|| self.view.clone()),
         }))
+    }
+
+    /// The concept one camera view at a time: per view among its groups (in order of first
+    /// appearance), a model of only that view's groups. A concept of one view gives itself.
+    pub fn split_views(&self) -> Vec<ConceptModel> {
+        let groups: Vec<ConceptModel> = (0..=self.modes.len()).filter_map(|i| self.mode(i)).map(|m| m.into_owned()).collect();
+        let sizes: Vec<usize> = std::iter::once(self.report.after_similarity).chain(self.modes.iter().map(|m| m.occurrences)).collect();
+        let mut views: Vec<Option<String>> = Vec::new();
+        for g in &groups {
+            if !views.contains(&g.view) {
+                views.push(g.view.clone());
+            }
+        }
+        if views.len() < 2 {
+            return vec![self.clone()];
+        }
+        views
+            .into_iter()
+            .map(|v| {
+                let mut of: Vec<(ConceptModel, usize)> =
+                    groups.iter().zip(&sizes).filter(|(g, _)| g.view == v).map(|(g, n)| (g.clone(), *n)).collect();
+                let (mut first, n) = of.remove(0);
+                first.report.after_similarity = n;
+                first.report.group_sizes = of.iter().map(|(_, n)| *n).collect();
+                first.modes = of
+                    .into_iter()
+                    .map(|(g, n)| ConceptMode {
+                        occurrences: n,
+                        start_pose: g.start_pose,
+                        start_poses: g.start_poses,
+                        length: (g.length != first.length).then_some(g.length),
+                        primitives: g.primitives,
+                        view: None,
+                    })
+                    .collect();
+                first
+            })
+            .collect()
     }
 
     /// Mean start pose as J points.
@@ -730,7 +775,7 @@ impl ConceptLibrary {
                     let samples: Vec<Vec<f64>> = occ.iter().map(|o| relative_params(&o.primitives[l])).collect();
                     primitives.push(Gaussian::fit(&samples).ok_or_else(|| Error::Learn(format!("{name}: primitive {l}")))?);
                 }
-                Ok((occ, ConceptMode { occurrences: grp.len(), start_pose, start_poses: starts, primitives }))
+                Ok((occ, ConceptMode { occurrences: grp.len(), start_pose, start_poses: starts, primitives, length: None, view: None }))
             };
             let (kept, mut first) = fit(&kept)?;
             let mut modes = Vec::with_capacity(extra_groups.len());
@@ -880,10 +925,10 @@ impl ConceptLibrary {
             for mi in 0..=c.modes.len() {
                 let Some(m) = c.mode(mi) else { break };
                 let name = if mi == 0 { c.name.clone() } else { format!("{} (group {})", c.name, mi + 1) };
-                if c.length == 0 || m.primitives.len() != c.length {
+                if m.length == 0 || m.primitives.len() != m.length {
                     return Err(Error::Library(format!(
                         "concept '{name}': length {} but {} primitive models",
-                        c.length,
+                        m.length,
                         m.primitives.len()
                     )));
                 }

@@ -728,8 +728,8 @@ mod tests {
             primitives: vec![g(vec![0.0; 7])],
             report: ConceptReport::default(),
             modes: vec![
-                ConceptMode { occurrences: 3, start_pose: g(vec![100.0, 0.0]), start_poses: vec![vec![100.0, 0.0]], primitives: vec![g(vec![0.0; 7])] },
-                ConceptMode { occurrences: 3, start_pose: g(vec![50.0, 0.0]), start_poses: Vec::new(), primitives: vec![g(vec![0.0; 7])] },
+                ConceptMode { occurrences: 3, start_pose: g(vec![100.0, 0.0]), start_poses: vec![vec![100.0, 0.0]], primitives: vec![g(vec![0.0; 7])], length: None, view: None },
+                ConceptMode { occurrences: 3, start_pose: g(vec![50.0, 0.0]), start_poses: Vec::new(), primitives: vec![g(vec![0.0; 7])], length: None, view: None },
             ],
             space: Default::default(),
             view: None,

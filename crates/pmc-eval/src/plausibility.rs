@@ -292,15 +292,19 @@ fn reference_clips<'a>(c: &pmc_concepts::ConceptModel, real: &'a [RealClip]) -> 
     (all.into_iter().map(|x| &x.2).collect(), None)
 }
 
-/// Synthesises `concept x count` `runs` times for every concept of `lib` that `real` has clips of
-/// and judges each against the real clips of its view ([`reference_clips`]). Concepts without
-/// real clips are left out.
+/// Synthesises `concept x count` `runs` times for every concept of `lib` that `real` has clips of,
+/// for each camera view it was learnt from ([`pmc_concepts::ConceptModel::split_views`]), and
+/// judges each against the real clips of that view ([`reference_clips`]). Concepts without real
+/// clips are left out.
 pub fn evaluate(lib: &pmc_concepts::ConceptLibrary, real: &[RealClip], o: &Options) -> Result<Vec<ConceptResult>> {
     if o.runs == 0 || o.count == 0 {
         return Err(Error::Input("runs and count must be at least 1".into()));
     }
     let mut out = Vec::new();
-    for c in &lib.concepts {
+    // A concept learnt from several camera views is judged one view at a time.
+    for c in lib.concepts.iter().flat_map(|c| c.split_views()) {
+        let c = &c;
+        let one = pmc_concepts::ConceptLibrary { concepts: vec![c.clone()], ..lib.clone() };
         let (seqs, view) = reference_clips(c, real);
         let clips: Vec<ClipMeasures> = seqs.into_iter().filter_map(|s| measure(s).ok()).collect();
         if clips.is_empty() {
@@ -312,7 +316,7 @@ pub fn evaluate(lib: &pmc_concepts::ConceptLibrary, real: &[RealClip], o: &Optio
         let (mut reps_up, mut reps) = (0usize, 0usize);
         for r in 0..o.runs {
             let opts = pmc_concepts::SynthOptions { seed: o.seed.wrapping_add(r as u64), ..o.synth.clone() };
-            let s = pmc_concepts::synthesize(lib, &program, &opts).map_err(|e| Error::Synthesis(e.to_string()))?;
+            let s = pmc_concepts::synthesize(&one, &program, &opts).map_err(|e| Error::Synthesis(e.to_string()))?;
             let seq = s.sequence().map_err(|e| Error::Synthesis(e.to_string()))?;
             let v = judge(&measure(&seq)?, &reference);
             limbs += v.limbs_ok as f64;

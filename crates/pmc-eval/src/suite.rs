@@ -79,6 +79,8 @@ pub enum Method {
     Pmc(f64, StartPose),
     /// The training repetition nearest to a PMC sample at this cov_f (suite's start pose).
     Nearest(f64),
+    /// A training repetition of the class drawn uniformly: what the training set itself scores.
+    Train,
     /// The whole-repetition Gaussian at this cov_f: absolute (`Gaussian`) or relative to a real
     /// training first frame (`Real`).
     Gaussian(f64, StartPose),
@@ -93,6 +95,7 @@ impl Method {
             Method::Real => "real".into(),
             Method::Pmc(c, s) => format!("pmc cov_f={c}{}", tag(s, default_start)),
             Method::Nearest(_) => "nearest-copy".into(),
+            Method::Train => "training repetitions".into(),
             Method::Gaussian(c, s) => format!("whole-rep gaussian cov_f={c}{}", tag(s, StartPose::Gaussian)),
         }
     }
@@ -319,12 +322,13 @@ impl<'a> Suite<'a> {
             a.push(Method::Pmc(o.default_cov_f, other));
         }
         a.push(Method::Nearest(o.default_cov_f));
+        a.push(Method::Train);
         // The baseline's own default is absolute (as fitted); its real-start counterpart follows.
         a.extend(o.gaussian_cov_fs.iter().map(|&c| Method::Gaussian(c, StartPose::Gaussian)));
         if o.both_starts {
             a.push(Method::Gaussian(o.default_cov_f, StartPose::Real));
         }
-        let c = a[1..].to_vec();
+        let c = a[1..].iter().filter(|m| **m != Method::Train).cloned().collect();
         (a, c)
     }
 
@@ -353,6 +357,14 @@ impl<'a> Suite<'a> {
                     .nearest_as(class, &q, !self.body[class])?
                     .ok_or_else(|| Error::Input(format!("no training repetition of '{}'", self.classes[class])))?;
                 Ok(self.to_space(class, p.clone()))
+            }
+            Method::Train => {
+                let pool: Vec<&Repetition> = self.train.iter().filter(|r| r.class == class).collect();
+                if pool.is_empty() {
+                    return Err(Error::Input(format!("no training repetition of '{}'", self.classes[class])));
+                }
+                let mut rng = ChaCha8Rng::seed_from_u64(seed);
+                Ok(pool[rng.random_range(0..pool.len())].poses.clone())
             }
             Method::Gaussian(c, st) => {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -462,6 +474,7 @@ impl<'a> Suite<'a> {
                 }
                 Ok(poses)
             }
+            Method::Train => Err(Error::Input("controlled synthesis has no training-repetitions row".into())),
             Method::Gaussian(c, st) => {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
                 let mut out = Vec::new();

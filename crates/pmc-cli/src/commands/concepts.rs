@@ -244,7 +244,7 @@ fn learn(a: LearnArgs) -> Result<()> {
     for s in &log.skipped {
         eprintln!("skipped {s}");
     }
-    let views = if log.other_views > 0 { format!(" ({} more in other camera views left out)", log.other_views) } else { String::new() };
+    let views = if log.other_views > 0 { format!(" ({} more in camera views with fewer than {} occurrences left out)", log.other_views, pmc_concepts::describe::MIN_VIEW_OCCURRENCES) } else { String::new() };
     println!(
         "{} sequences ({} mirrored): {} annotated occurrences, {} aligned occurrences{views}",
         log.sequences, log.mirrored, log.annotated, log.aligned

@@ -540,10 +540,11 @@ fn run_synthesis_clips(
             (
                 lib,
                 format!(
-                    "concept library: learnt on the {} training clips in the body space ({} occurrences from the repetitions {model_name} describes as each clip's action, {} in other camera views left out, {} clips skipped: not described as their action or not preparable), F = 8, groups {}, start poses {}",
+                    "concept library: learnt on the {} training clips in the body space ({} occurrences from the repetitions {model_name} describes as each clip's action, {} in camera views with fewer than {} occurrences left out, {} clips skipped: not described as their action or not preparable), F = 8, groups {}, start poses {}",
                     train_ds.len(),
                     log.aligned,
                     log.other_views,
+                    pmc_concepts::describe::MIN_VIEW_OCCURRENCES,
                     log.skipped.len(),
                     a.groups,
                     a.start_poses
