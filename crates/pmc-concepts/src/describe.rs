@@ -320,24 +320,11 @@ fn merge_views(lib: &mut ConceptLibrary) {
     lib.concepts = plain;
     for t in tagged {
         let (base, view) = t.name.split_once(VIEW_TAG).map(|(b, v)| (b.to_string(), v.to_string())).unwrap_or_default();
-        let groups: Vec<ConceptMode> = (0..=t.modes.len())
-            .filter_map(|i| t.mode(i))
-            .zip(std::iter::once(t.report.after_similarity).chain(t.modes.iter().map(|m| m.occurrences)))
-            .map(|(m, n)| ConceptMode {
-                occurrences: n.max(1),
-                start_pose: m.start_pose.clone(),
-                start_poses: m.start_poses.clone(),
-                primitives: m.primitives.clone(),
-                length: Some(m.length),
-                view: Some(view.clone()),
-            })
-            .collect();
         match lib.concepts.iter_mut().find(|c| c.name == base) {
             Some(c) => {
-                for mut g in groups {
-                    if g.length == Some(c.length) {
-                        g.length = None;
-                    }
+                for (mut g, n) in t.groups() {
+                    g.view = Some(view.clone());
+                    let g = ConceptMode::of_group(g, n.max(1), c);
                     c.report.group_sizes.push(g.occurrences);
                     c.modes.push(g);
                 }

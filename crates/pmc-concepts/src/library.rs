@@ -186,6 +186,21 @@ pub struct ConceptMode {
     pub view: Option<String>,
 }
 
+impl ConceptMode {
+    /// Group `g` (a one-group model) of `occurrences` as a further group of `parent`: its length
+    /// and view recorded only where they differ from the parent's.
+    pub fn of_group(g: ConceptModel, occurrences: usize, parent: &ConceptModel) -> ConceptMode {
+        ConceptMode {
+            occurrences,
+            start_pose: g.start_pose,
+            start_poses: g.start_poses,
+            primitives: g.primitives,
+            length: (g.length != parent.length).then_some(g.length),
+            view: if g.view != parent.view { g.view } else { None },
+        }
+    }
+}
+
 impl ConceptModel {
     /// Group `i` (0: the first, the model's own fields) as a one-group model; `None` past the end.
     pub fn mode(&self, i: usize) -> Option<std::borrow::Cow<'_, ConceptModel>> {
@@ -206,13 +221,19 @@ impl ConceptModel {
         }))
     }
 
+    /// Every group ([`ConceptModel::mode`]) as a one-group model, with the occurrences it was
+    /// fitted on.
+    pub fn groups(&self) -> Vec<(ConceptModel, usize)> {
+        let sizes = std::iter::once(self.report.after_similarity).chain(self.modes.iter().map(|m| m.occurrences));
+        (0..=self.modes.len()).filter_map(|i| self.mode(i)).map(|m| m.into_owned()).zip(sizes).collect()
+    }
+
     /// The concept one camera view at a time: per view among its groups (in order of first
     /// appearance), a model of only that view's groups. A concept of one view gives itself.
     pub fn split_views(&self) -> Vec<ConceptModel> {
-        let groups: Vec<ConceptModel> = (0..=self.modes.len()).filter_map(|i| self.mode(i)).map(|m| m.into_owned()).collect();
-        let sizes: Vec<usize> = std::iter::once(self.report.after_similarity).chain(self.modes.iter().map(|m| m.occurrences)).collect();
+        let groups = self.groups();
         let mut views: Vec<Option<String>> = Vec::new();
-        for g in &groups {
+        for (g, _) in &groups {
             if !views.contains(&g.view) {
                 views.push(g.view.clone());
             }
@@ -223,22 +244,11 @@ impl ConceptModel {
         views
             .into_iter()
             .map(|v| {
-                let mut of: Vec<(ConceptModel, usize)> =
-                    groups.iter().zip(&sizes).filter(|(g, _)| g.view == v).map(|(g, n)| (g.clone(), *n)).collect();
+                let mut of: Vec<(ConceptModel, usize)> = groups.iter().filter(|(g, _)| g.view == v).cloned().collect();
                 let (mut first, n) = of.remove(0);
                 first.report.after_similarity = n;
                 first.report.group_sizes = of.iter().map(|(_, n)| *n).collect();
-                first.modes = of
-                    .into_iter()
-                    .map(|(g, n)| ConceptMode {
-                        occurrences: n,
-                        start_pose: g.start_pose,
-                        start_poses: g.start_poses,
-                        length: (g.length != first.length).then_some(g.length),
-                        primitives: g.primitives,
-                        view: None,
-                    })
-                    .collect();
+                first.modes = of.into_iter().map(|(g, n)| ConceptMode::of_group(g, n, &first)).collect();
                 first
             })
             .collect()

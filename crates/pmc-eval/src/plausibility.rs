@@ -304,7 +304,15 @@ pub fn evaluate(lib: &pmc_concepts::ConceptLibrary, real: &[RealClip], o: &Optio
     // A concept learnt from several camera views is judged one view at a time.
     for c in lib.concepts.iter().flat_map(|c| c.split_views()) {
         let c = &c;
-        let one = pmc_concepts::ConceptLibrary { concepts: vec![c.clone()], ..lib.clone() };
+        let one = pmc_concepts::ConceptLibrary {
+            format: lib.format.clone(),
+            layout: lib.layout,
+            fps: lib.fps,
+            provenance: lib.provenance.clone(),
+            params: lib.params.clone(),
+            concepts: vec![c.clone()],
+            excluded: Vec::new(),
+        };
         let (seqs, view) = reference_clips(c, real);
         let clips: Vec<ClipMeasures> = seqs.into_iter().filter_map(|s| measure(s).ok()).collect();
         if clips.is_empty() {
