@@ -475,10 +475,10 @@ pub fn learn_with(
         if occ.is_empty() {
             continue;
         }
-        let mut lib = ConceptLibrary::learn(&occ, refs, pmc_describe::features::LAYOUT, opts.fps, &opts.params, provenance)?;
+        let space = if k == 1 { crate::ConceptSpace::Body } else { crate::ConceptSpace::Normalised };
+        let mut lib = ConceptLibrary::learn(&occ, refs, pmc_describe::features::LAYOUT, opts.fps, &opts.params, space, provenance)?;
         if k == 1 {
             for c in &mut lib.concepts {
-                c.space = crate::ConceptSpace::Body;
                 c.view = kept_view.get(&c.name).map(|v| v.to_string());
             }
         }
@@ -517,6 +517,7 @@ mod tests {
             start_pose: g(pose.clone()),
             start_poses: vec![pose],
             primitives: (0..length).map(|_| prim()).collect(),
+            follow: None,
             report: ConceptReport { after_similarity: occurrences, ..ConceptReport::default() },
             modes: Vec::new(),
             space: crate::ConceptSpace::Body,

@@ -298,7 +298,6 @@ impl Timeline {
         if lib.layout != self.layout {
             return Err(Error::Edit(format!("library layout {} differs from the sequence's {}", lib.layout, self.layout)));
         }
-        let j = self.layout.num_joints();
         let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
         let time_scale = opts.fps / lib.fps;
         let mut b = Builder::new(self.layout, opts);
@@ -391,7 +390,7 @@ impl Timeline {
                     if new_block {
                         b.blend_to(&start, false);
                     }
-                    let rel = sample_relative(c, j, opts.cov_f, time_scale, &mut rng);
+                    let rel = sample_relative(c, &start, opts.cov_f, time_scale, &mut rng);
                     let end = match self.items.get(i + 1).and_then(start_of) {
                         Some(next_real) => next_real,
                         None if real => start.clone(),

@@ -35,7 +35,7 @@ pub mod roundtrip;
 pub mod synth;
 
 pub use edit::{EditOp, Edited, Editor, EditorError, Timeline};
-pub use library::{Align, ConceptLibrary, ConceptMode, ConceptModel, ConceptReport, ConceptSpace, Fallback, LearnParams, Occurrence, StartPoses};
+pub use library::{Align, ConceptLibrary, ConceptMode, ConceptModel, ConceptReport, ConceptSpace, Fallback, LearnParams, Occurrence, StartFollow, StartPoses};
 pub use program::{BlockSpec, Program};
 pub use synth::{max_frame_step, synthesize, StartPose, SynthOptions, Synthesis};
 

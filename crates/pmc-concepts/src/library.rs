@@ -75,6 +75,139 @@ impl Gaussian {
     }
 }
 
+/// How a group's movement follows its start pose: a least-squares line of every primitive
+/// parameter on the start pose's first principal components (about the group's mean start pose),
+/// so a repetition started on a real body moves as the group's occurrences that started like it
+/// did, not as their average. Fitted only where real start poses are stored (they are what it is
+/// conditioned on); the per-index Gaussians stay the marginal ones, and at the mean start pose the
+/// line gives their means.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct StartFollow {
+    /// Unit principal directions of the fitted start poses (2J numbers each), largest first.
+    pub basis: Vec<Vec<f64>>,
+    /// The least and greatest score of the fitted start poses on each direction: a start pose's
+    /// scores are clamped to them, so the line is never extrapolated.
+    pub lo: Vec<f64>,
+    pub hi: Vec<f64>,
+    /// Per primitive index, per direction: the change of its 6J + 1 parameters per unit of score.
+    pub slope: Vec<Vec<Vec<f64>>>,
+}
+
+impl StartFollow {
+    /// Principal directions used ([`StartFollow::basis`]) ...
+    pub const COMPONENTS: usize = 3;
+    /// ... and the fewest occurrences a group needs for them (below it: no line).
+    pub const MIN_OCCURRENCES: usize = 8;
+
+    /// Fits the line on a group's start poses (2J numbers each) and, per primitive index, the
+    /// parameters of the same occurrences in the same order (`params[l][i]`). `None` with too few
+    /// occurrences or start poses that do not vary.
+    pub fn fit(starts: &[Vec<f64>], mean: &[f64], params: &[Vec<Vec<f64>>]) -> Option<StartFollow> {
+        let n = starts.len();
+        let d = mean.len();
+        if n < Self::MIN_OCCURRENCES || params.iter().any(|p| p.len() != n) {
+            return None;
+        }
+        let x: Vec<Vec<f64>> = starts.iter().map(|s| s.iter().zip(mean).map(|(a, m)| a - m).collect()).collect();
+        let mut cov = vec![vec![0.0; d]; d];
+        for xi in &x {
+            for a in 0..d {
+                for b in 0..d {
+                    cov[a][b] += xi[a] * xi[b] / n as f64;
+                }
+            }
+        }
+        let trace: f64 = (0..d).map(|a| cov[a][a]).sum();
+        if !(trace > 1e-9) {
+            return None;
+        }
+        let mut basis: Vec<Vec<f64>> = Vec::new();
+        for c in 0..Self::COMPONENTS.min(n - 1) {
+            // Power iteration, kept orthogonal to the directions already found; it starts from a
+            // fixed vector, so the fit is deterministic.
+            let mut v: Vec<f64> = (0..d).map(|a| if a % (c + 2) == 0 { 1.0 } else { 0.5 }).collect();
+            let mut lambda = 0.0;
+            for _ in 0..300 {
+                let mut w: Vec<f64> = (0..d).map(|a| (0..d).map(|b| cov[a][b] * v[b]).sum()).collect();
+                for u in &basis {
+                    let dot: f64 = w.iter().zip(u).map(|(p, q)| p * q).sum();
+                    w.iter_mut().zip(u).for_each(|(p, q)| *p -= dot * q);
+                }
+                let norm = w.iter().map(|p| p * p).sum::<f64>().sqrt();
+                if !(norm > 0.0) {
+                    break;
+                }
+                lambda = norm;
+                v = w.into_iter().map(|p| p / norm).collect();
+            }
+            if lambda < 1e-6 * trace {
+                break;
+            }
+            basis.push(v);
+        }
+        if basis.is_empty() {
+            return None;
+        }
+        let scores: Vec<Vec<f64>> =
+            x.iter().map(|xi| basis.iter().map(|u| u.iter().zip(xi).map(|(p, q)| p * q).sum()).collect()).collect();
+        let k = basis.len();
+        let lo: Vec<f64> = (0..k).map(|c| scores.iter().map(|z| z[c]).fold(f64::INFINITY, f64::min)).collect();
+        let hi: Vec<f64> = (0..k).map(|c| scores.iter().map(|z| z[c]).fold(f64::NEG_INFINITY, f64::max)).collect();
+        // The scores on orthogonal principal directions are uncorrelated, so each slope is its
+        // own one-variable least-squares fit.
+        let zz: Vec<f64> = (0..k).map(|c| scores.iter().map(|z| z[c] * z[c]).sum()).collect();
+        let slope = params
+            .iter()
+            .map(|occ| {
+                let p = occ[0].len();
+                let ybar: Vec<f64> = (0..p).map(|q| occ.iter().map(|y| y[q]).sum::<f64>() / n as f64).collect();
+                (0..k)
+                    .map(|c| {
+                        (0..p)
+                            .map(|q| occ.iter().zip(&scores).map(|(y, z)| z[c] * (y[q] - ybar[q])).sum::<f64>() / zz[c])
+                            .collect()
+                    })
+                    .collect()
+            })
+            .collect();
+        Some(StartFollow { basis, lo, hi, slope })
+    }
+
+    /// What primitive index `l`'s parameters move by for a repetition started on `start`.
+    pub fn shift(&self, mean: &[f64], start: &[[f64; 2]], l: usize) -> Vec<f64> {
+        let x: Vec<f64> = start.iter().flatten().zip(mean).map(|(a, m)| a - m).collect();
+        let mut out = vec![0.0; self.slope.get(l).and_then(|s| s.first()).map_or(0, Vec::len)];
+        for (c, u) in self.basis.iter().enumerate() {
+            let z = u.iter().zip(&x).map(|(p, q)| p * q).sum::<f64>().clamp(self.lo[c], self.hi[c]);
+            for (o, s) in out.iter_mut().zip(&self.slope[l][c]) {
+                *o += z * s;
+            }
+        }
+        out
+    }
+
+    fn validate(&self, pose: usize, length: usize, per: usize, what: &str) -> Result<()> {
+        let k = self.basis.len();
+        let bad = |why: String| Err(Error::Library(format!("{what}: {why}")));
+        if k == 0 || self.lo.len() != k || self.hi.len() != k {
+            return bad(format!("{k} directions, {} lower and {} upper bounds", self.lo.len(), self.hi.len()));
+        }
+        if self.basis.iter().any(|u| u.len() != pose || u.iter().any(|v| !v.is_finite())) {
+            return bad(format!("a direction is not {pose} finite numbers"));
+        }
+        if self.lo.iter().zip(&self.hi).any(|(a, b)| !(a.is_finite() && b.is_finite() && a <= b)) {
+            return bad("bounds not finite or the lower above the upper".into());
+        }
+        if self.slope.len() != length
+            || self.slope.iter().flatten().count() != length * k
+            || self.slope.iter().flatten().any(|s| s.len() != per || s.iter().any(|v| !v.is_finite()))
+        {
+            return bad(format!("slopes are not {length} x {k} x {per} finite numbers"));
+        }
+        Ok(())
+    }
+}
+
 /// What learning found for one concept.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ConceptReport {
@@ -129,6 +262,9 @@ pub struct ConceptModel {
     pub start_poses: Vec<Vec<f64>>,
     /// One Gaussian per primitive index (6J + 1 numbers: per joint P1-P0, P2-P0, P3-P0; duration).
     pub primitives: Vec<Gaussian>,
+    /// How the movement follows the start pose (libraries that store real start poses).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub follow: Option<StartFollow>,
     pub report: ConceptReport,
     /// Further groups of occurrences ([`LearnParams::groups`]), each with its own start poses and
     /// per-index Gaussians; synthesis picks a group per block, in proportion to its size (the
@@ -178,6 +314,8 @@ pub struct ConceptMode {
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub start_poses: Vec<Vec<f64>>,
     pub primitives: Vec<Gaussian>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub follow: Option<StartFollow>,
     /// Its primitives per repetition where they are not the concept's (a group of another view).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub length: Option<usize>,
@@ -195,6 +333,7 @@ impl ConceptMode {
             start_pose: g.start_pose,
             start_poses: g.start_poses,
             primitives: g.primitives,
+            follow: g.follow,
             length: (g.length != parent.length).then_some(g.length),
             view: if g.view != parent.view { g.view } else { None },
         }
@@ -214,6 +353,7 @@ impl ConceptModel {
             start_pose: m.start_pose.clone(),
             start_poses: m.start_poses.clone(),
             primitives: m.primitives.clone(),
+            follow: m.follow.clone(),
             report: self.report.clone(),
             modes: Vec::new(),
             space: self.space,
@@ -664,16 +804,20 @@ fn mode(lengths: &BTreeMap<usize, usize>) -> Option<usize> {
 }
 
 impl ConceptLibrary {
-    /// Learns a library. `occurrences` are the data D_c; `references` the annotated single
-    /// repetitions g_j the similarity filter compares against (an occurrence is never compared with
-    /// itself: same source and span). A concept without references skips the similarity filter
-    /// (its report says `references: 0`).
+    /// Learns a library. `occurrences` are the data D_c, all in `space`; `references` the
+    /// annotated single repetitions g_j the similarity filter compares against (an occurrence is
+    /// never compared with itself: same source and span). A concept without references skips the
+    /// similarity filter (its report says `references: 0`). Lines of movement on the start pose
+    /// ([`StartFollow`]) are fitted in the body space only: a per-frame normalised start pose is
+    /// stretched to fill its frame, so what varies in it is mostly the stretch, and on RepCount's
+    /// suite following it raised FID 2.360 -> 2.430 (docs/results.md).
     pub fn learn(
         occurrences: &[Occurrence],
         references: &[Occurrence],
         layout: Layout,
         fps: f64,
         params: &LearnParams,
+        space: ConceptSpace,
         provenance: &str,
     ) -> Result<ConceptLibrary> {
         if !(params.similarity_threshold.is_finite() && params.similarity_threshold > 0.0) {
@@ -785,7 +929,14 @@ impl ConceptLibrary {
                     let samples: Vec<Vec<f64>> = occ.iter().map(|o| relative_params(&o.primitives[l])).collect();
                     primitives.push(Gaussian::fit(&samples).ok_or_else(|| Error::Learn(format!("{name}: primitive {l}")))?);
                 }
-                Ok((occ, ConceptMode { occurrences: grp.len(), start_pose, start_poses: starts, primitives, length: None, view: None }))
+                let follow = if params.start_poses == StartPoses::None || space != ConceptSpace::Body {
+                    None
+                } else {
+                    let per_index: Vec<Vec<Vec<f64>>> =
+                        (0..l_star).map(|l| occ.iter().map(|o| relative_params(&o.primitives[l])).collect()).collect();
+                    StartFollow::fit(&starts, &start_pose.mean, &per_index)
+                };
+                Ok((occ, ConceptMode { occurrences: grp.len(), start_pose, start_poses: starts, primitives, follow, length: None, view: None }))
             };
             let (kept, mut first) = fit(&kept)?;
             let mut modes = Vec::with_capacity(extra_groups.len());
@@ -828,9 +979,10 @@ impl ConceptLibrary {
                     StartPoses::None => Vec::new(),
                 },
                 primitives: first.primitives,
+                follow: first.follow,
                 report: rep,
                 modes,
-                space: ConceptSpace::Normalised,
+                space,
                 view: None,
             };
             let occ_ext = kept.iter().map(|o| extent(&o.primitives)).sum::<f64>() / kept.len() as f64;
@@ -888,10 +1040,22 @@ impl ConceptLibrary {
             c.start_pose = flip(&c.start_pose, 2, true);
             flip_poses(&mut c.start_poses);
             c.primitives = c.primitives.iter().map(|g| flip(g, 6, false)).collect();
+            // A direction or a slope mirrors as a displacement: x negated, twins swapped.
+            let flip_vec = |v: &Vec<f64>, per: usize| -> Vec<f64> {
+                flip(&Gaussian { mean: v.clone(), var: vec![0.0; v.len()] }, per, false).mean
+            };
+            let flip_follow = |f: &mut Option<StartFollow>| {
+                if let Some(f) = f {
+                    f.basis = f.basis.iter().map(|u| flip_vec(u, 2)).collect();
+                    f.slope = f.slope.iter().map(|s| s.iter().map(|v| flip_vec(v, 6)).collect()).collect();
+                }
+            };
+            flip_follow(&mut c.follow);
             for m in &mut c.modes {
                 m.start_pose = flip(&m.start_pose, 2, true);
                 flip_poses(&mut m.start_poses);
                 m.primitives = m.primitives.iter().map(|g| flip(g, 6, false)).collect();
+                flip_follow(&mut m.follow);
             }
         }
         out
@@ -949,6 +1113,9 @@ impl ConceptLibrary {
                         m.start_poses[k].len(),
                         2 * j
                     )));
+                }
+                if let Some(f) = &m.follow {
+                    f.validate(2 * j, m.length, 6 * j + 1, &format!("concept '{name}' start follow"))?;
                 }
                 for (l, g) in m.primitives.iter().enumerate() {
                     g.validate(6 * j + 1, &format!("concept '{name}' primitive {l}"))?;
@@ -1064,7 +1231,7 @@ mod tests {
         };
         let occ = vec![mk("a", 2, 1.0), mk("b", 2, 2.0), mk("c", 2, 100.0), mk("d", 3, 1.0)];
         let p = LearnParams { min_kept: 1, ..LearnParams::default() };
-        let lib = ConceptLibrary::learn(&occ, &occ, Layout::Common13, 30.0, &p, "t").unwrap();
+        let lib = ConceptLibrary::learn(&occ, &occ, Layout::Common13, 30.0, &p, ConceptSpace::Normalised, "t").unwrap();
         let c = lib.get("c").unwrap();
         let r = &c.report;
         assert_eq!((r.found, r.length, r.after_length, r.references, r.after_similarity), (4, 2, 3, 3, 2));
@@ -1077,14 +1244,14 @@ mod tests {
         assert!(lib.get("nope").unwrap_err().to_string().contains("known: c"));
         // With min_kept 3 the nearest three are kept and the report says how far the last was.
         let p = LearnParams { min_kept: 3, fallback: Fallback::Nearest, ..LearnParams::default() };
-        let lib = ConceptLibrary::learn(&occ, &occ, Layout::Common13, 30.0, &p, "t").unwrap();
+        let lib = ConceptLibrary::learn(&occ, &occ, Layout::Common13, 30.0, &p, ConceptSpace::Normalised, "t").unwrap();
         let r = &lib.get("c").unwrap().report;
         assert_eq!(r.after_similarity, 3);
         assert!(r.relaxed_threshold.unwrap() > 8.0);
         // The medoid fallback keeps the medoid and its nearest, at most the closer half: the
         // outlier (dx = 100) is left out even though min_kept asks for 3.
         let p = LearnParams { min_kept: 3, fallback: Fallback::Medoid, ..LearnParams::default() };
-        let lib = ConceptLibrary::learn(&occ, &occ, Layout::Common13, 30.0, &p, "t").unwrap();
+        let lib = ConceptLibrary::learn(&occ, &occ, Layout::Common13, 30.0, &p, ConceptSpace::Normalised, "t").unwrap();
         let c = lib.get("c").unwrap();
         assert_eq!((c.report.within_threshold, c.report.after_similarity), (2, 2));
         assert!((c.primitives[0].mean[4] - 1.5).abs() < 1e-12);
@@ -1119,7 +1286,7 @@ mod tests {
         let occ = vec![mk("a", 30, &[0, 10, 20, 30]), mk("b", 30, &[0, 14, 20, 30]), mk("c", 45, &[0, 9, 33, 45])];
         let learn = |align| {
             let p = LearnParams { min_kept: 0, align, ..LearnParams::default() };
-            ConceptLibrary::learn(&occ, &[], Layout::Common13, 30.0, &p, "t").unwrap()
+            ConceptLibrary::learn(&occ, &[], Layout::Common13, 30.0, &p, ConceptSpace::Normalised, "t").unwrap()
         };
         let plain = learn(Align::None);
         let aligned = learn(Align::Dtw);
@@ -1153,7 +1320,7 @@ mod tests {
             primitives: vec![prim(0, 10, 1.0, j)],
             annotated: true,
         }];
-        let lib = ConceptLibrary::learn(&occ, &[], Layout::Common13, 30.0, &LearnParams::default(), "t").unwrap();
+        let lib = ConceptLibrary::learn(&occ, &[], Layout::Common13, 30.0, &LearnParams::default(), ConceptSpace::Normalised, "t").unwrap();
         let mut bad = lib.clone();
         bad.concepts[0].primitives[0].var[0] = -1.0;
         let e = ConceptLibrary::from_json(&serde_json::to_string(&bad).unwrap()).unwrap_err().to_string();
@@ -1161,8 +1328,121 @@ mod tests {
         let mut bad = lib.clone();
         bad.concepts[0].length = 2;
         assert!(ConceptLibrary::from_json(&serde_json::to_string(&bad).unwrap()).is_err());
-        let mut bad = lib;
+        let mut bad = lib.clone();
         bad.concepts[0].start_pose.mean.pop();
         assert!(ConceptLibrary::from_json(&serde_json::to_string(&bad).unwrap()).is_err());
+        // A start follow of the wrong shape or with a non-finite slope.
+        let follow = StartFollow { basis: vec![vec![0.0; 2 * j]], lo: vec![-1.0], hi: vec![1.0], slope: vec![vec![vec![0.0; 6 * j + 1]]] };
+        let mut ok = lib.clone();
+        ok.concepts[0].follow = Some(follow.clone());
+        ConceptLibrary::from_json(&serde_json::to_string(&ok).unwrap()).unwrap();
+        for damage in [0, 1, 2] {
+            let mut f = follow.clone();
+            match damage {
+                0 => f.slope[0][0][3] = f64::NAN,
+                1 => f.basis[0].pop().map(|_| ()).unwrap(),
+                _ => f.lo[0] = 2.0,
+            }
+            let mut bad = lib.clone();
+            bad.concepts[0].follow = Some(f);
+            let e = bad.validate().unwrap_err().to_string();
+            assert!(e.contains("start follow"), "{e}");
+        }
+    }
+
+    /// Twelve start poses of two joints, joint 0's x spread over 44 units; the primitive moves
+    /// joint 0 right by 10 units plus half the start's offset from the mean.
+    fn following(offset: f64) -> (Vec<Vec<f64>>, Vec<f64>, Vec<Vec<Vec<f64>>>) {
+        let starts: Vec<Vec<f64>> =
+            (0..12).map(|i| vec![100.0 + 4.0 * i as f64 + offset, 50.0, 120.0 + ((i * 7) % 5) as f64 * 0.1, 80.0]).collect();
+        let mean: Vec<f64> = (0..4).map(|q| starts.iter().map(|s| s[q]).sum::<f64>() / 12.0).collect();
+        let params = vec![starts
+            .iter()
+            .map(|s| {
+                let mut p = vec![0.0; 13];
+                p[4] = 10.0 + 0.5 * (s[0] - mean[0]);
+                p[12] = 20.0;
+                p
+            })
+            .collect()];
+        (starts, mean, params)
+    }
+
+    #[test]
+    fn movement_follows_the_start_pose_without_extrapolating() {
+        let (starts, mean, params) = following(0.0);
+        let f = StartFollow::fit(&starts, &mean, &params).expect("a line");
+        let pose = |s: &[f64]| -> Vec<[f64; 2]> { s.chunks_exact(2).map(|p| [p[0], p[1]]).collect() };
+        for s in &starts {
+            let shift = f.shift(&mean, &pose(s), 0);
+            assert!((shift[4] - 0.5 * (s[0] - mean[0])).abs() < 1e-6, "{shift:?}");
+            assert!(shift.iter().enumerate().all(|(q, v)| q == 4 || v.abs() < 1e-6), "{shift:?}");
+        }
+        // At the mean start pose the line gives the Gaussians' means; far beyond the fitted
+        // starts it moves as the farthest of them did.
+        assert!(f.shift(&mean, &pose(&mean), 0).iter().all(|v| v.abs() < 1e-9));
+        let mut far = starts[11].clone();
+        far[0] += 500.0;
+        let edge = 0.5 * (starts[11][0] - mean[0]);
+        assert!((f.shift(&mean, &pose(&far), 0)[4] - edge).abs() < 0.5, "{:?}", f.shift(&mean, &pose(&far), 0));
+        // Too few occurrences, or start poses that do not vary: no line.
+        assert!(StartFollow::fit(&starts[..7], &mean, &[params[0][..7].to_vec()]).is_none());
+        let same = vec![mean.clone(); 12];
+        assert!(StartFollow::fit(&same, &mean, &params).is_none());
+        // Deterministic.
+        assert_eq!(StartFollow::fit(&starts, &mean, &params), Some(f));
+    }
+
+    #[test]
+    fn a_mirrored_follow_moves_as_the_mirror_image() {
+        let j = 13;
+        let wave = |i: usize, q: usize| ((i * 31 + q * 17) % 23) as f64 - 11.0;
+        let starts: Vec<Vec<f64>> = (0..12).map(|i| (0..2 * j).map(|q| 200.0 + 3.0 * wave(i, q)).collect()).collect();
+        let params: Vec<Vec<f64>> = (0..12)
+            .map(|i| (0..6 * j + 1).map(|q| if q == 6 * j { 20.0 + wave(i, q).abs() } else { wave(i, q) + 0.3 * starts[i][q % (2 * j)] }).collect())
+            .collect();
+        let start_pose = Gaussian::fit(&starts).unwrap();
+        let follow = StartFollow::fit(&starts, &start_pose.mean, &[params.clone()]).expect("a line");
+        let concept = ConceptModel {
+            name: "c".into(),
+            length: 1,
+            start_pose,
+            start_poses: starts.clone(),
+            primitives: vec![Gaussian::fit(&params).unwrap()],
+            follow: Some(follow),
+            report: ConceptReport::default(),
+            modes: Vec::new(),
+            space: ConceptSpace::Body,
+            view: None,
+        };
+        let lib = ConceptLibrary {
+            format: FORMAT.into(),
+            layout: Layout::Common13,
+            fps: 30.0,
+            provenance: String::new(),
+            params: LearnParams::default(),
+            concepts: vec![concept],
+            excluded: Vec::new(),
+        };
+        lib.validate().unwrap();
+        let m = lib.mirrored();
+        m.validate().unwrap();
+        assert_eq!(m.mirrored().concepts[0].follow, lib.concepts[0].follow, "mirroring twice is the identity");
+        let twin = Layout::Common13.mirror_twins();
+        let (a, b) = (&lib.concepts[0], &m.concepts[0]);
+        let (fa, fb) = (a.follow.as_ref().unwrap(), b.follow.as_ref().unwrap());
+        let pose = |s: &[f64]| -> Vec<[f64; 2]> { s.chunks_exact(2).map(|p| [p[0], p[1]]).collect() };
+        for s in &starts[..3] {
+            let shift = fa.shift(&a.start_pose.mean, &pose(s), 0);
+            let ms: Vec<[f64; 2]> = (0..j).map(|jj| [512.0 - s[2 * twin[jj]], s[2 * twin[jj] + 1]]).collect();
+            let mshift = fb.shift(&b.start_pose.mean, &ms, 0);
+            for jj in 0..j {
+                for k in 0..6 {
+                    let want = if k % 2 == 0 { -shift[twin[jj] * 6 + k] } else { shift[twin[jj] * 6 + k] };
+                    assert!((mshift[jj * 6 + k] - want).abs() < 1e-6, "joint {jj} k {k}: {} vs {want}", mshift[jj * 6 + k]);
+                }
+            }
+            assert!((mshift[6 * j] - shift[6 * j]).abs() < 1e-6);
+        }
     }
 }

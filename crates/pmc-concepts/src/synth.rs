@@ -428,18 +428,24 @@ impl Builder {
     }
 }
 
-/// Samples one repetition of a concept as relative primitives, durations in output frames.
+/// Samples one repetition of a concept started on `start` as relative primitives, durations in
+/// output frames; where the concept has a [`crate::StartFollow`], the movement follows the start.
 pub(crate) fn sample_relative(
     c: &ConceptModel,
-    j: usize,
+    start: &[[f64; 2]],
     cov_f: f64,
     time_scale: f64,
     rng: &mut ChaCha8Rng,
 ) -> Vec<(f64, Vec<[[f64; 2]; 3]>)> {
+    let j = start.len();
     c.primitives
         .iter()
-        .map(|g| {
-            let x = g.sample(cov_f, rng);
+        .enumerate()
+        .map(|(l, g)| {
+            let mut x = g.sample(cov_f, rng);
+            if let Some(f) = &c.follow {
+                x.iter_mut().zip(f.shift(&c.start_pose.mean, start, l)).for_each(|(v, s)| *v += s);
+            }
             let disp = (0..j)
                 .map(|jj| {
                     let b = &x[jj * 6..jj * 6 + 6];
@@ -587,7 +593,7 @@ pub fn synthesize(lib: &ConceptLibrary, program: &Program, opts: &SynthOptions) 
             if one_way && r > 0 {
                 b.blend_to(&start, false);
             }
-            let rel = sample_relative(c, j, opts.cov_f, time_scale, &mut rng);
+            let rel = sample_relative(c, &start, opts.cov_f, time_scale, &mut rng);
             let end = if close_on_start { start.clone() } else { sample_pose(c, opts.cov_f, &mut rng) };
             let total = opts.timing.as_ref().map(|t| t[k % t.len()]);
             let f0 = b.frame;
@@ -674,6 +680,7 @@ mod tests {
             start_pose: g(pose),
             start_poses: Vec::new(),
             primitives: vec![prim(a), prim(b)],
+            follow: None,
             report: ConceptReport::default(),
             modes: Vec::new(),
             space: Default::default(),
@@ -726,10 +733,11 @@ mod tests {
             start_pose: g(vec![5.0, 0.0]),
             start_poses: vec![vec![0.0, 0.0], vec![10.0, 0.0]],
             primitives: vec![g(vec![0.0; 7])],
+            follow: None,
             report: ConceptReport::default(),
             modes: vec![
-                ConceptMode { occurrences: 3, start_pose: g(vec![100.0, 0.0]), start_poses: vec![vec![100.0, 0.0]], primitives: vec![g(vec![0.0; 7])], length: None, view: None },
-                ConceptMode { occurrences: 3, start_pose: g(vec![50.0, 0.0]), start_poses: Vec::new(), primitives: vec![g(vec![0.0; 7])], length: None, view: None },
+                ConceptMode { occurrences: 3, start_pose: g(vec![100.0, 0.0]), start_poses: vec![vec![100.0, 0.0]], primitives: vec![g(vec![0.0; 7])], follow: None, length: None, view: None },
+                ConceptMode { occurrences: 3, start_pose: g(vec![50.0, 0.0]), start_poses: Vec::new(), primitives: vec![g(vec![0.0; 7])], follow: None, length: None, view: None },
             ],
             space: Default::default(),
             view: None,

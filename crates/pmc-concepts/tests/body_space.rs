@@ -68,6 +68,34 @@ fn real_bodies_keep_the_squat_depth() {
 }
 
 #[test]
+fn movement_follows_the_start_pose_in_the_body_space_only() {
+    let o = |body_space| LearnOptions {
+        params: LearnParams { min_kept: 10, fallback: Fallback::Medoid, groups: 1, ..LearnParams::default() },
+        body_space,
+        ..LearnOptions::default()
+    };
+    let norm = learn_with(data(), None, &o(false), "test").unwrap().0;
+    let body = learn_with(data(), None, &o(true), "test").unwrap().0;
+    assert!(norm.concepts.iter().all(|c| c.follow.is_none()));
+    assert!(body.concepts.iter().all(|c| c.follow.is_some()), "{:?}", body.concepts.iter().map(|c| c.report.after_similarity).collect::<Vec<_>>());
+    // With no stored start poses there is nothing to follow.
+    let none = LearnOptions { params: LearnParams { start_poses: pmc_concepts::StartPoses::None, ..o(true).params }, ..o(true) };
+    assert!(learn_with(data(), None, &none, "test").unwrap().0.concepts.iter().all(|c| c.follow.is_none()));
+    // Synthesis uses the lines: a block started on a real body moves otherwise than the group's
+    // mean movement would take it (same seeds, the lines removed).
+    let back = pmc_concepts::ConceptLibrary::from_json(&body.to_json()).unwrap();
+    assert_eq!(back, body);
+    let mut plain = body.clone();
+    plain.concepts.iter_mut().for_each(|c| c.follow = None);
+    let p = Program::parse("squat x1", &body.names()).unwrap();
+    let frames = |lib: &pmc_concepts::ConceptLibrary, seed: u64| {
+        synthesize(lib, &p, &SynthOptions { cov_f: 0.0, seed, ..SynthOptions::default() }).unwrap().sequence().unwrap().positions().to_vec()
+    };
+    let differ = (0..6).filter(|&seed| frames(&body, seed) != frames(&plain, seed)).count();
+    assert!(differ >= 3, "the lines changed {differ} of 6 blocks");
+}
+
+#[test]
 fn clips_without_repetitions_are_learnt_from_the_models_descriptions() {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/default");
     let model = pmc_describe::Model::load_dir(&root).unwrap();
