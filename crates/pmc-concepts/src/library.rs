@@ -924,16 +924,17 @@ impl ConceptLibrary {
                     grp.iter().zip(aligned).map(|(o, primitives)| Occurrence { primitives, ..(*o).clone() }).collect();
                 let starts: Vec<Vec<f64>> = occ.iter().map(start_of).collect();
                 let start_pose = Gaussian::fit(&starts).ok_or_else(|| Error::Learn(format!("{name}: no start poses")))?;
-                let mut primitives = Vec::with_capacity(l_star);
-                for l in 0..l_star {
-                    let samples: Vec<Vec<f64>> = occ.iter().map(|o| relative_params(&o.primitives[l])).collect();
-                    primitives.push(Gaussian::fit(&samples).ok_or_else(|| Error::Learn(format!("{name}: primitive {l}")))?);
-                }
+                // Per primitive index, every occurrence's parameters.
+                let per_index: Vec<Vec<Vec<f64>>> =
+                    (0..l_star).map(|l| occ.iter().map(|o| relative_params(&o.primitives[l])).collect()).collect();
+                let primitives = per_index
+                    .iter()
+                    .enumerate()
+                    .map(|(l, samples)| Gaussian::fit(samples).ok_or_else(|| Error::Learn(format!("{name}: primitive {l}"))))
+                    .collect::<Result<Vec<Gaussian>>>()?;
                 let follow = if params.start_poses == StartPoses::None || space != ConceptSpace::Body {
                     None
                 } else {
-                    let per_index: Vec<Vec<Vec<f64>>> =
-                        (0..l_star).map(|l| occ.iter().map(|o| relative_params(&o.primitives[l])).collect()).collect();
                     StartFollow::fit(&starts, &start_pose.mean, &per_index)
                 };
                 Ok((occ, ConceptMode { occurrences: grp.len(), start_pose, start_poses: starts, primitives, follow, length: None, view: None }))
@@ -1352,9 +1353,9 @@ mod tests {
 
     /// Twelve start poses of two joints, joint 0's x spread over 44 units; the primitive moves
     /// joint 0 right by 10 units plus half the start's offset from the mean.
-    fn following(offset: f64) -> (Vec<Vec<f64>>, Vec<f64>, Vec<Vec<Vec<f64>>>) {
+    fn following() -> (Vec<Vec<f64>>, Vec<f64>, Vec<Vec<Vec<f64>>>) {
         let starts: Vec<Vec<f64>> =
-            (0..12).map(|i| vec![100.0 + 4.0 * i as f64 + offset, 50.0, 120.0 + ((i * 7) % 5) as f64 * 0.1, 80.0]).collect();
+            (0..12).map(|i| vec![100.0 + 4.0 * i as f64, 50.0, 120.0 + ((i * 7) % 5) as f64 * 0.1, 80.0]).collect();
         let mean: Vec<f64> = (0..4).map(|q| starts.iter().map(|s| s[q]).sum::<f64>() / 12.0).collect();
         let params = vec![starts
             .iter()
@@ -1370,7 +1371,7 @@ mod tests {
 
     #[test]
     fn movement_follows_the_start_pose_without_extrapolating() {
-        let (starts, mean, params) = following(0.0);
+        let (starts, mean, params) = following();
         let f = StartFollow::fit(&starts, &mean, &params).expect("a line");
         let pose = |s: &[f64]| -> Vec<[f64; 2]> { s.chunks_exact(2).map(|p| [p[0], p[1]]).collect() };
         for s in &starts {
