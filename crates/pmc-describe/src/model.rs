@@ -478,7 +478,33 @@ impl Model {
         self.forward_inner(x, dropout).map_err(me)
     }
 
+    /// Each unit's hidden state after the temporal context (K x hidden, row-major): the
+    /// representation the output layer reads.
+    pub fn hidden_states(&self, feats: &[f32]) -> Result<(Vec<f32>, usize, usize), DescribeError> {
+        let x = self.input_tensor(feats)?;
+        let c = self.context_inner(&x, None).map_err(me)?;
+        let (k, h) = c.dims2().map_err(me)?;
+        Ok((c.flatten_all().map_err(me)?.to_vec1().map_err(me)?, k, h))
+    }
+
     fn forward_inner(&self, x: &Tensor, dropout: Option<&Tensor>) -> candle_core::Result<Tensor> {
+        let k = x.dim(0)?;
+        let c = self.context_inner(x, dropout)?;
+        let out_p = self.linear(&c, "out")?; // K x V
+        if k == 1 {
+            return Ok(out_p);
+        }
+        let pair = Tensor::cat(&[c.narrow(0, 0, k - 1)?, c.narrow(0, 1, k - 1)?], 1)?;
+        let b = self.linear(&pair, "bnd")?.relu()?;
+        let out_b = self.linear(&b, "out")?; // K-1 x V
+        // Interleave: p0 b0 p1 b1 ... p_{K-1}.
+        let v = out_p.dim(1)?;
+        let inter = Tensor::stack(&[out_p.narrow(0, 0, k - 1)?, out_b], 1)?.reshape((2 * (k - 1), v))?;
+        Tensor::cat(&[inter, out_p.narrow(0, k - 1, 1)?], 0)
+    }
+
+    /// Encoder and temporal context: K x hidden.
+    fn context_inner(&self, x: &Tensor, dropout: Option<&Tensor>) -> candle_core::Result<Tensor> {
         let k = x.dim(0)?;
         let h = self.config.hidden;
         let mut e = self.linear(x, "enc1")?.relu()?;
@@ -509,18 +535,7 @@ impl Model {
                 (e + y)?
             }
         };
-        let c = (&c + self.linear(&c, "ctx.ff")?.relu()?)?;
-        let out_p = self.linear(&c, "out")?; // K x V
-        if k == 1 {
-            return Ok(out_p);
-        }
-        let pair = Tensor::cat(&[c.narrow(0, 0, k - 1)?, c.narrow(0, 1, k - 1)?], 1)?;
-        let b = self.linear(&pair, "bnd")?.relu()?;
-        let out_b = self.linear(&b, "out")?; // K-1 x V
-        // Interleave: p0 b0 p1 b1 ... p_{K-1}.
-        let v = out_p.dim(1)?;
-        let inter = Tensor::stack(&[out_p.narrow(0, 0, k - 1)?, out_b], 1)?.reshape((2 * (k - 1), v))?;
-        Tensor::cat(&[inter, out_p.narrow(0, k - 1, 1)?], 0)
+        &c + self.linear(&c, "ctx.ff")?.relu()?
     }
 
     /// Logits as a row-major Vec (2K - 1) x V.
