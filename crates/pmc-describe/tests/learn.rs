@@ -135,6 +135,12 @@ fn attention_context_runs_and_bad_features_are_errors() {
     assert_eq!(d.num_frames, 100);
     assert!(Describer::new(&model).beam(4).decode(&[], "x", 0).is_err());
     assert!(model.logits(&[1.0; 5]).is_err());
+    // The hidden state after the context: one row of `hidden` values per unit.
+    let f = model.features(&u).unwrap();
+    let (h, k, w) = model.hidden_states(&f).unwrap();
+    assert_eq!((k, w, h.len()), (u.len(), 16, u.len() * 16));
+    assert!(h.iter().all(|x| x.is_finite()));
+    assert!(model.hidden_states(&[1.0; 5]).is_err());
     assert!(example(&u, &["nope".to_string()], &concepts()).is_err());
     let mut bad = ModelConfig::new(concepts(), 4, 16, Context::Conv, InputKind::Primitives, model.config.norm.clone()).with_extract(&ExtractParams::default());
     assert!(Model::init(bad.clone(), 0).is_err());
