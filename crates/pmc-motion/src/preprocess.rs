@@ -236,18 +236,20 @@ const LIMBS: [(usize, usize, f64, f64); 12] = [
     (7, 8, 0.17, 0.5),
 ];
 
+/// Grid steps of [`frame_ratio`] (STEPS + 1 values of r) and the lanes its errors are computed in.
+const STEPS: usize = 80;
+const LANES: usize = 8;
+const PADDED: usize = (STEPS + 1).div_ceil(LANES) * LANES;
+
 /// The width/height ratio r of one common-13 frame: the r in [1/4, 4] (log grid) for which the
 /// limb lengths sqrt(r^2 dx^2 + dy^2), scaled by their best common factor, are closest (weighted
 /// relative squared error) to the standard ones. `None` for a degenerate frame.
 fn frame_ratio(f: &[[f64; 2]]) -> Option<f64> {
-    const STEPS: usize = 80;
-    // The grid and its squares, computed once (the same values the loop below would compute).
-    static GRID: std::sync::OnceLock<[(f64, f64); STEPS + 1]> = std::sync::OnceLock::new();
-    let grid = GRID.get_or_init(|| {
-        std::array::from_fn(|k| {
-            let r = 4f64.powf(2.0 * k as f64 / STEPS as f64 - 1.0);
-            (r, r * r)
-        })
+    // The grid and its squares, computed once (the last value repeated to fill the lanes).
+    static GRID: std::sync::OnceLock<([f64; PADDED], [f64; PADDED])> = std::sync::OnceLock::new();
+    let (grid, grid2) = GRID.get_or_init(|| {
+        let r: [f64; PADDED] = std::array::from_fn(|k| 4f64.powf(2.0 * k.min(STEPS) as f64 / STEPS as f64 - 1.0));
+        (r, r.map(|r| r * r))
     });
     let mut d = [(0.0, 0.0, 0.0, 0.0); LIMBS.len()];
     for (x, &(i, j, l, w)) in d.iter_mut().zip(&LIMBS) {
@@ -256,23 +258,64 @@ fn frame_ratio(f: &[[f64; 2]]) -> Option<f64> {
             return None;
         }
     }
+    let (mut err, mut den) = ([0.0; PADDED], [0.0; PADDED]);
+    ratio_errors(&d, grid2, &mut err, &mut den);
     let mut best: Option<(f64, f64)> = None;
-    let mut m = [0.0; LIMBS.len()];
-    for &(r, r2) in grid {
-        for (mk, x) in m.iter_mut().zip(&d) {
-            *mk = (r2 * x.0 + x.1).sqrt();
-        }
-        let (num, den) = d.iter().zip(&m).fold((0.0, 0.0), |(a, b), (x, mk)| (a + x.3 * mk * x.2, b + x.3 * mk * mk));
-        if den <= 0.0 {
+    for k in 0..=STEPS {
+        if den[k] <= 0.0 {
             continue;
         }
-        let sc = num / den;
-        let err: f64 = d.iter().zip(&m).map(|(x, mk)| x.3 * ((sc * mk - x.2) / x.2).powi(2)).sum();
-        if best.is_none_or(|(e, _)| err < e) {
-            best = Some((err, r));
+        if best.is_none_or(|(e, _)| err[k] < e) {
+            best = Some((err[k], grid[k]));
         }
     }
     best.map(|b| b.1)
+}
+
+type Limb = (f64, f64, f64, f64);
+
+/// For every grid value r^2: the error of [`frame_ratio`] and its scale's denominator, each
+/// lane summing over the limbs in order, so every value has the bits of the plain per-r loop.
+#[inline(always)]
+fn ratio_errors_body(d: &[Limb; LIMBS.len()], r2: &[f64; PADDED], err: &mut [f64; PADDED], den_out: &mut [f64; PADDED]) {
+    for c in 0..PADDED / LANES {
+        let r2c: &[f64] = &r2[c * LANES..(c + 1) * LANES];
+        let mut m = [[0.0; LANES]; LIMBS.len()];
+        let (mut num, mut den) = ([0.0; LANES], [0.0; LANES]);
+        for (mk, x) in m.iter_mut().zip(d) {
+            for l in 0..LANES {
+                mk[l] = (r2c[l] * x.0 + x.1).sqrt();
+                num[l] += x.3 * mk[l] * x.2;
+                den[l] += x.3 * mk[l] * mk[l];
+            }
+        }
+        let mut e = [0.0; LANES];
+        for (mk, x) in m.iter().zip(d) {
+            for l in 0..LANES {
+                e[l] += x.3 * ((num[l] / den[l] * mk[l] - x.2) / x.2).powi(2);
+            }
+        }
+        err[c * LANES..(c + 1) * LANES].copy_from_slice(&e);
+        den_out[c * LANES..(c + 1) * LANES].copy_from_slice(&den);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn ratio_errors_avx2(d: &[Limb; LIMBS.len()], r2: &[f64; PADDED], err: &mut [f64; PADDED], den: &mut [f64; PADDED]) {
+    ratio_errors_body(d, r2, err, den)
+}
+
+/// [`ratio_errors_body`] compiled for AVX2 where the CPU has it: Rust never fuses a multiply
+/// and an add, so the bits are the same either way.
+fn ratio_errors(d: &[Limb; LIMBS.len()], r2: &[f64; PADDED], err: &mut [f64; PADDED], den: &mut [f64; PADDED]) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of the
+        // target feature.
+        return unsafe { ratio_errors_avx2(d, r2, err, den) };
+    }
+    ratio_errors_body(d, r2, err, den)
 }
 
 /// Each frame's width/height ratio as per-frame normalisation lost it, re-estimated from limb-length
