@@ -276,13 +276,13 @@ fn summarise(records: &[Record], teach_rows: &[serde_json::Value], thresholds: &
     let pos: Vec<f64> = blocks.iter().filter(|b| b.0).map(|b| b.1).collect();
     let neg: Vec<f64> = blocks.iter().filter(|b| !b.0).map(|b| b.1).collect();
     // The calibration these blocks ask for: the logistic fit (equal priors) of known against
-    // unknown blocks on their block scores, and the known blocks' 5% quantile under it (what
+    // unknown blocks on their block scores, and the known blocks' THRESHOLD_QUANTILE under it (what
     // `vocab::SCORE_CALIBRATION` and `vocab::DEFAULT_MIN_CONFIDENCE` are set from).
     let xs = |known: bool| -> Vec<f64> { records.iter().filter(|r| r.known == known).flat_map(|r| r.scores.iter().copied()).filter(|x| x.is_finite()).collect() };
     let (xp, xn) = (xs(true), xs(false));
     let fit = crate::vocab::fit_logistic_on(&xp, &xn, crate::vocab::SCORE_RIDGE);
-    let q05 = if xp.is_empty() { f64::NAN } else { crate::vocab::quantile_of(&xp, 0.05) };
-    let threshold_fit = 1.0 / (1.0 + (-(fit[0] + fit[1] * q05)).exp());
+    let xq = if xp.is_empty() { f64::NAN } else { crate::vocab::quantile_of(&xp, crate::vocab::THRESHOLD_QUANTILE) };
+    let threshold_fit = 1.0 / (1.0 + (-(fit[0] + fit[1] * xq)).exp());
     let share = |v: &[&(bool, f64, bool)]| v.iter().filter(|b| b.2).count() as f64 / v.len().max(1) as f64;
     let kb: Vec<&(bool, f64, bool)> = blocks.iter().filter(|b| b.0).collect();
     let ub: Vec<&(bool, f64, bool)> = blocks.iter().filter(|b| !b.0).collect();

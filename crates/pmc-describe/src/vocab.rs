@@ -9,10 +9,10 @@
 //!   tokens), with coefficients and a default threshold ([`Vocabulary::min_confidence`]) measured
 //!   by leaving each concept out of training in turn (`pmc eval open`, [`SCORE_CALIBRATION`],
 //!   [`DEFAULT_MIN_CONFIDENCE`]): the probability that the block is of a known concept for equal
-//!   priors, and a threshold under which about 5% of known blocks fall. Measured there, these
-//!   scores told left-out concepts from known ones far better (block AUROC 0.81-0.82; the naming
-//!   score alone 0.76-0.79) than the distance to the prototypes below (0.54), which serve
-//!   teaching.
+//!   priors, and a threshold under which at most about 5% of known blocks fall. Measured there,
+//!   these scores told left-out concepts from known ones far better (block AUROC 0.81-0.82 for
+//!   single models, 0.82-0.85 for committees of three; the naming score alone 0.76-0.79) than the
+//!   distance to the prototypes below (0.54), which serve teaching.
 //! * Prototypes (teaching): the phase-free summaries of a span ([`FEATURES`]:
 //!   [`crate::classify::SpanFeatures`] `stats+speed+corr`, read with each frame's width restored
 //!   by its re-estimated aspect ratio; phase-free because a block's span holds any number of
@@ -51,16 +51,23 @@ pub const SHRINK: f64 = 0.5;
 /// Subspace iterations of the principal directions.
 const ITERATIONS: usize = 60;
 /// (a, b) of [`Vocabulary::score_confidence`]: the logistic fit (equal priors) of known against
-/// unknown blocks on their [`block_score`], leave-one-concept-out on repcount_dev
-/// (`pmc eval open ../shared/data/repcount_dev --committee 1 --seed 0`: `blocks.calibration_fit`;
-/// docs/results.md, "Open vocabulary").
-pub const SCORE_CALIBRATION: [f64; 2] = [-0.0206, 0.4432];
-/// The default threshold on [`Vocabulary::score_confidence`]: the same run's known blocks' 5%
-/// quantile under that fit (`blocks.threshold_fit`), so about 5% of known blocks are called
-/// unknown.
-pub const DEFAULT_MIN_CONFIDENCE: f64 = 0.1661;
+/// unknown blocks on their [`block_score`], leave-one-concept-out on repcount_dev with the
+/// default recipe, a committee of three (`pmc eval open ../shared/data/repcount_dev --seed 0`:
+/// `blocks.calibration_fit`; docs/results.md, "Open vocabulary").
+pub const SCORE_CALIBRATION: [f64; 2] = [-0.2555, 0.5786];
+/// The quantile of the known blocks' confidences the default threshold is set at: 4%, so that
+/// on blocks the calibration never saw (another seed's splits and networks) at most 5% fall
+/// under it (the 5% quantile let 5.3% of seed 1's fall under it).
+pub const THRESHOLD_QUANTILE: f64 = 0.04;
+/// The default threshold on [`Vocabulary::score_confidence`]: the same run's known blocks'
+/// [`THRESHOLD_QUANTILE`] under that fit (`blocks.threshold_fit`).
+pub const DEFAULT_MIN_CONFIDENCE: f64 = 0.1696;
 /// [`SCORE_CALIBRATION`] for models without a span classifier, whose naming score is the
-/// network's probability alone (`pmc eval open ... --no-classifier`, same run otherwise).
+/// network's probability alone: fitted on single models' blocks (`pmc eval open ...
+/// --committee 1 --seed 0 --no-classifier`), threshold at their 5% quantile. A fit on
+/// committees' blocks (`--seed 0 --no-classifier`) did not carry to another seed's (6.0% of
+/// seed 1's known blocks under its threshold), while this one keeps 1.0-2.8% of committees'
+/// known blocks under it on seeds 0 and 1.
 pub const NETWORK_SCORE_CALIBRATION: [f64; 2] = [-0.1917, 0.2328];
 /// [`DEFAULT_MIN_CONFIDENCE`] for models without a span classifier.
 pub const NETWORK_MIN_CONFIDENCE: f64 = 0.2139;

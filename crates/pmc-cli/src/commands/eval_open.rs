@@ -13,7 +13,7 @@ use std::path::PathBuf;
 pub const SIM_UNKNOWNS: [&str; 3] = ["lunge", "torso_twist", "high_knees"];
 
 #[derive(clap::Args)]
-#[command(after_help = "Example:\n  RAYON_NUM_THREADS=1 pmc eval open ../shared/data/repcount_dev --committee 1 --reliability reliability.png --json-out open.json")]
+#[command(after_help = "Example:\n  RAYON_NUM_THREADS=1 pmc eval open ../shared/data/repcount_dev --reliability reliability.png --json-out open.json")]
 pub struct OpenArgs {
     /// Labelled datasets with annotated repetitions (RepCount layout), one concept per video.
     #[arg(required = true, num_args = 1..)]
