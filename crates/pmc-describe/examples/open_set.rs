@@ -24,6 +24,7 @@
 
 use pmc_describe::classify::{span_features, SpanClassifier, DEFAULT_LAMBDA};
 use pmc_describe::features::{mirror, prepare};
+use pmc_describe::vocab::auroc;
 use pmc_motion::Sequence;
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
@@ -31,17 +32,6 @@ use rand_chacha::ChaCha8Rng;
 use std::collections::BTreeMap;
 
 const FOLDS: usize = 5;
-
-/// AUROC of scores where positives should score higher (ties count half).
-fn auroc(pos: &[f64], neg: &[f64]) -> f64 {
-    let mut s = 0.0;
-    for p in pos {
-        for n in neg {
-            s += if p > n { 1.0 } else if p == n { 0.5 } else { 0.0 };
-        }
-    }
-    s / (pos.len() * neg.len()).max(1) as f64
-}
 
 struct Standard {
     mean: Vec<f64>,

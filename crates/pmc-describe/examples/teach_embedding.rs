@@ -21,7 +21,7 @@
 
 use pmc_describe::features::{mirror, prepare};
 use pmc_describe::recipe::{train_recipe, RecipeParams};
-use pmc_describe::vocab::Vocabulary;
+use pmc_describe::vocab::{auroc, Vocabulary};
 use pmc_describe::Model;
 use pmc_motion::{Labels, Sequence};
 use rand::seq::SliceRandom;
@@ -69,16 +69,6 @@ fn dist(rep: usize, a: &[f64], b: &[f64]) -> f64 {
 fn mean_of(rows: &[&Vec<f64>]) -> Vec<f64> {
     let d = rows[0].len();
     (0..d).map(|j| rows.iter().map(|r| r[j]).sum::<f64>() / rows.len() as f64).collect()
-}
-
-fn auroc(pos: &[f64], neg: &[f64]) -> f64 {
-    let mut s = 0.0;
-    for p in pos {
-        for n in neg {
-            s += if p > n { 1.0 } else if p == n { 0.5 } else { 0.0 };
-        }
-    }
-    s / (pos.len() * neg.len()).max(1) as f64
 }
 
 fn nearest(rep: usize, x: &[f64], protos: &[(usize, Vec<f64>)]) -> (usize, f64) {
