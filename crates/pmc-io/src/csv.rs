@@ -166,7 +166,7 @@ fn parse(text: &str, given: Option<Layout>) -> Msg<(Layout, Vec<Frame>, usize, C
                     1.0
                 } else {
                     let v: f64 = s.parse().map_err(|_| bad(format!("bad confidence '{s}'")))?;
-                    util::confidence(v, &format!("line {}", ln + 1))?
+                    util::confidence(v, || format!("line {}", ln + 1))?
                 }
             }
             None => 1.0,

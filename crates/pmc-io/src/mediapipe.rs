@@ -85,7 +85,7 @@ fn parse(v: &Value) -> Msg<(Vec<Frame>, CoordSpace, usize, Option<f64>)> {
                     let w = format!("{what} landmark {k}");
                     let (x, y, c) = point(p, &w)?;
                     xy.push([x, y]);
-                    conf.push(util::confidence(c, &w)?);
+                    conf.push(util::confidence(c, || w.clone())?);
                 }
                 (xy, conf)
             }

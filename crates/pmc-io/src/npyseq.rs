@@ -51,7 +51,7 @@ pub fn read_npy_sequence_with(path: &Path, layout: Option<Layout>, space: Option
             if x.is_infinite() || y.is_infinite() || x.is_nan() != y.is_nan() {
                 return Err(err(format!("{}: non-finite position ({x}, {y})", at())));
             }
-            let cf = util::confidence(cv, &at()).map_err(err)?;
+            let cf = util::confidence(cv, at).map_err(err)?;
             if x.is_nan() || cf == 0.0 {
                 xy.push([f64::NAN; 2]);
                 conf.push(0.0);

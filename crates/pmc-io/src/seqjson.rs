@@ -148,7 +148,7 @@ fn parse(v: &Value) -> Msg<(Layout, Vec<Frame>, Meta)> {
             let n = util::numbers(p, &what)?;
             let c = match n.len() {
                 2 => 1.0,
-                3 => util::confidence(n[2], &what)?,
+                3 => util::confidence(n[2], || what.clone())?,
                 m => return Err(format!("{what}: expected null, [x, y] or [x, y, c], found {m} numbers")),
             };
             xy.push([n[0], n[1]]);

@@ -73,12 +73,13 @@ pub(crate) fn numbers(v: &Value, what: &str) -> Msg<Vec<f64>> {
 }
 
 /// Checks a confidence: finite and non-negative; values slightly above 1 (heatmap scores) are clamped.
-pub(crate) fn confidence(c: f64, what: &str) -> Msg<f32> {
+/// `what` names the value in the error (built only when there is one: readers call this per point).
+pub(crate) fn confidence(c: f64, what: impl FnOnce() -> String) -> Msg<f32> {
     if !c.is_finite() {
-        return Err(format!("{what}: non-finite confidence {c}"));
+        return Err(format!("{}: non-finite confidence {c}", what()));
     }
     if c < 0.0 {
-        return Err(format!("{what}: negative confidence {c}"));
+        return Err(format!("{}: negative confidence {c}", what()));
     }
     Ok(c.min(1.0) as f32)
 }
@@ -96,7 +97,7 @@ pub(crate) fn frame_from_triples(vals: &[f64], j: usize, what: &str) -> Msg<Fram
     let mut conf = Vec::with_capacity(j);
     for k in 0..j {
         let (x, y, c) = (vals[3 * k], vals[3 * k + 1], vals[3 * k + 2]);
-        let c = confidence(c, &format!("{what} joint {k}"))?;
+        let c = confidence(c, || format!("{what} joint {k}"))?;
         if c == 0.0 {
             xy.push([f64::NAN; 2]);
             conf.push(0.0);

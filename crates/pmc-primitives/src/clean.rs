@@ -46,7 +46,29 @@ pub struct CleanReport {
     pub frames_repaired: usize,
 }
 
+/// Compare-exchange pairs of a sorting network for 7 values (16 pairs, depth 6).
+const SORT7: [(usize, usize); 16] =
+    [(0, 6), (2, 3), (4, 5), (0, 2), (1, 4), (3, 6), (0, 1), (2, 5), (3, 4), (1, 2), (4, 6), (2, 3), (4, 5), (1, 2), (3, 4), (5, 6)];
+
+/// The median of 7 values through [`SORT7`]: no data-dependent branches (the default window).
+/// Each step keeps the pair's two values, so the sorted values, and the median, are those of any
+/// other sort.
+fn median7(v: &[f64]) -> f64 {
+    let mut a: [f64; 7] = v.try_into().expect("7 values");
+    for (i, j) in SORT7 {
+        let (x, y) = (a[i], a[j]);
+        let swap = x > y;
+        a[i] = if swap { y } else { x };
+        a[j] = if swap { x } else { y };
+    }
+    a[3]
+}
+
+/// The median of a window (sorted in place unless it has 7 values).
 fn median_in_place(v: &mut [f64]) -> f64 {
+    if v.len() == 7 {
+        return median7(v);
+    }
     // Small windows: insertion sort is fastest and deterministic.
     for i in 1..v.len() {
         let x = v[i];
@@ -162,6 +184,44 @@ pub fn repair(xy: &mut [[f64; 2]], j: usize, p: &CleanParams) -> CleanReport {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn median_by_sorting(v: &[f64]) -> f64 {
+        let mut s = v.to_vec();
+        s.sort_by(|a, b| a.total_cmp(b));
+        s[3]
+    }
+
+    #[test]
+    fn median_of_seven_is_the_sorted_middle() {
+        // Every 0-1 input (the 0-1 principle: a network that sorts these sorts everything).
+        for bits in 0u32..128 {
+            let v: Vec<f64> = (0..7).map(|i| ((bits >> i) & 1) as f64).collect();
+            assert_eq!(median7(&v), median_by_sorting(&v), "{v:?}");
+        }
+        // Values with ties, and bit-identical to the insertion sort the other windows use.
+        let mut x = 12345u64;
+        for _ in 0..2000 {
+            let v: Vec<f64> = (0..7)
+                .map(|_| {
+                    x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    ((x >> 33) % 9) as f64 * 0.5 - 2.0
+                })
+                .collect();
+            let mut w = v.clone();
+            let by_insertion = {
+                let mut u = v.clone();
+                for i in 1..u.len() {
+                    let mut k = i;
+                    while k > 0 && u[k - 1] > u[k] {
+                        u.swap(k - 1, k);
+                        k -= 1;
+                    }
+                }
+                u[3]
+            };
+            assert_eq!(median_in_place(&mut w).to_bits(), by_insertion.to_bits(), "{v:?}");
+        }
+    }
 
     #[test]
     fn spike_is_removed_smooth_motion_kept() {

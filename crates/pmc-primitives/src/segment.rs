@@ -95,7 +95,28 @@ pub struct Segmentation {
 /// Runs the DP on frame-major data `y` (T frames x `d` coordinates). Returns `None` when no
 /// segmentation with lengths in [min_len, max_len] exists (or T = 0), or when a cost slice is
 /// shorter than documented.
+///
+/// Compiled a second time for AVX2 and chosen after a runtime CPU check: the per-coordinate
+/// loops then use wider registers. Rust never fuses a multiply and an add, and the projection is
+/// summed over coordinates in order in both builds, so the result is bit-identical either way.
 pub fn segment(y: &[f64], d: usize, opt: &DpOptions) -> Option<Segmentation> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of the
+        // target feature.
+        return unsafe { segment_avx2(y, d, opt) };
+    }
+    segment_body(y, d, opt)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn segment_avx2(y: &[f64], d: usize, opt: &DpOptions) -> Option<Segmentation> {
+    segment_body(y, d, opt)
+}
+
+#[inline(always)]
+fn segment_body(y: &[f64], d: usize, opt: &DpOptions) -> Option<Segmentation> {
     if d == 0 || y.is_empty() || y.len() % d != 0 || opt.min_len == 0 || opt.max_len < opt.min_len {
         return None;
     }
@@ -120,6 +141,7 @@ pub fn segment(y: &[f64], d: usize, opt: &DpOptions) -> Option<Segmentation> {
     let mut prev = vec![usize::MAX; t_n + 1];
     best[0] = 0.0;
     let (mut m0, mut m1, mut m2, mut m3) = (vec![0.0; d], vec![0.0; d], vec![0.0; d], vec![0.0; d]);
+    let mut terms = vec![0.0; d];
     for a in 0..t_n {
         if !best[a].is_finite() || a + lmin > t_n {
             continue;
@@ -141,13 +163,15 @@ pub fn segment(y: &[f64], d: usize, opt: &DpOptions) -> Option<Segmentation> {
             } else {
                 let (i1, f) = (n as f64, &yc[b * d..(b + 1) * d]);
                 let (i2, i3) = (i1 * i1, i1 * i1 * i1);
-                let mut s = 0.0;
                 for c in 0..d {
                     let v = f[c];
                     m0[c] += v;
                     m1[c] += i1 * v;
                     m2[c] += i2 * v;
                     m3[c] += i3 * v;
+                }
+                let mut s = 0.0;
+                for &v in f {
                     s += v * v;
                 }
                 sumsq += s;
@@ -155,13 +179,17 @@ pub fn segment(y: &[f64], d: usize, opt: &DpOptions) -> Option<Segmentation> {
             };
             if n >= lmin {
                 let r = &bases[m].r;
-                let mut proj = 0.0;
+                // Per coordinate (vectorisable), then summed in coordinate order.
                 for c in 0..d {
                     let c0 = r[0][0] * m0[c];
                     let c1 = r[1][0] * m0[c] + r[1][1] * m1[c];
                     let c2 = r[2][0] * m0[c] + r[2][1] * m1[c] + r[2][2] * m2[c];
                     let c3 = r[3][0] * m0[c] + r[3][1] * m1[c] + r[3][2] * m2[c] + r[3][3] * m3[c];
-                    proj += c0 * c0 + c1 * c1 + c2 * c2 + c3 * c3;
+                    terms[c] = c0 * c0 + c1 * c1 + c2 * c2 + c3 * c3;
+                }
+                let mut proj = 0.0;
+                for &t in &terms {
+                    proj += t;
                 }
                 let err = (sumsq - proj).max(0.0);
                 let bc = if b < t_n { opt.boundary_cost.map_or(0.0, |bc| bc[b]) } else { 0.0 };
@@ -372,4 +400,34 @@ pub fn fit_c0_robust(xy: &[[f64; 2]], j: usize, bounds: &[usize], iters: usize, 
         curves = fit_c0(xy, j, bounds, Some(&w));
     }
     curves
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_build_of_the_dp_gives_the_same_bits() {
+        // A noisy random walk of 13 joints, with and without the boundary and phase costs.
+        let (t_n, d) = (300, 26);
+        let mut x = 7u64;
+        let mut rnd = || {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((x >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+        };
+        let mut y = vec![0.0; t_n * d];
+        for t in 1..t_n {
+            for c in 0..d {
+                y[t * d + c] = y[(t - 1) * d + c] + 5.0 * rnd() + 40.0 * ((t as f64) / 9.0 + c as f64).sin();
+            }
+        }
+        let bc: Vec<f64> = (0..=t_n).map(|_| 30.0 * rnd()).collect();
+        let phase: Vec<f64> = (0..=t_n).map(|t| t as f64 / 11.0).collect();
+        for (bc, phase) in [(None, None), (Some(&bc[..]), Some(&phase[..]))] {
+            let opt = DpOptions { lambda: 500.0, min_len: 4, max_len: 30, boundary_cost: bc, phase, phase_weight: 200.0 };
+            let (a, b) = (segment(&y, d, &opt).expect("feasible"), segment_body(&y, d, &opt).expect("feasible"));
+            assert_eq!(a.bounds, b.bounds);
+            assert_eq!(a.cost.to_bits(), b.cost.to_bits());
+        }
+    }
 }
