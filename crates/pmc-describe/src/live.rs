@@ -5,8 +5,8 @@
 //! two ways:
 //!
 //! * **Quick readings.** Every [`LiveParams::step_s`] seconds of stream, the committee's first
-//!   model describes the last [`LiveParams::lookback_s`] seconds (the network's counts, without
-//!   the count refinement). A repetition of that reading that ends at least
+//!   model describes the last [`LiveParams::lookback_s`] seconds (the network's counts and
+//!   names, without the count refinement or the span classifier). A repetition of that reading that ends at least
 //!   [`LiveParams::guard_s`] before the newest frame, and whose middle is after every repetition
 //!   already reported, is reported at once ([`LiveEvent::Repetition`], not
 //!   committed), with block start and end events around runs of one concept.
@@ -418,9 +418,10 @@ impl<'m> LiveDescriber<'m> {
         let wa = self.buf_start.max(now.saturating_sub(self.lookback));
         let seq = self.slice(wa, now)?;
         let d = if (0..seq.num_frames()).any(|t| seq.frame_detected(t)) {
-            // The network's counts alone: the count refinement reads whole blocks, which a
-            // few seconds do not hold (it made quick readings worse: docs/results.md).
-            let quick = self.describer.with_model(&self.quick).refinement(None);
+            // The network's counts and names alone: the count refinement and the span
+            // classifier read whole blocks, which a few seconds do not hold (both made quick
+            // readings worse: docs/results.md, "Live description").
+            let quick = self.describer.with_model(&self.quick).refinement(None).without_classifier();
             match quick.describe(&seq) {
                 Ok(d) => Some(d),
                 // Too few units or the like: this reading says nothing.

@@ -101,8 +101,8 @@ fn clip_labelled_videos_must_fit_the_declared_counts() {
 /// A moving clip in which the network and the count refinement find no repetition is named as
 /// a whole: one repetition of the concept the network's posteriors and the span classifier
 /// agree on, when its score is at least `MIN_WHOLE_SCORE`; the rest stay empty. The bundled
-/// model (RepCount only, no span classifier) with a span classifier fitted here on half of
-/// Penn's clips of the RepCount exercises, read on the other half.
+/// model's networks (RepCount only) with a span classifier fitted here on half of Penn's clips
+/// of the RepCount exercises in place of its own, read on the other half.
 #[test]
 fn a_moving_clip_the_network_leaves_blank_is_named_as_a_whole() {
     let Some(p) = penn() else { return };
