@@ -3,7 +3,7 @@
 //! and the autocorrelation period. Pure functions, deterministic.
 //!
 //! A few kernels are also compiled for AVX2 and chosen after a runtime CPU check
-//! ([`avx2_dispatch`]); Rust never fuses a multiply and an add, so both builds give the same
+//! (`pmc_motion::avx2_dispatch!`); Rust never fuses a multiply and an add, so both builds give the same
 //! bits.
 
 use pmc_motion::Sequence;
@@ -49,30 +49,7 @@ fn lane_dot_body(a: &[f64], b: &[f64]) -> f64 {
     s.iter().sum()
 }
 
-/// Defines `$name`, which runs the `#[inline(always)]` function `$body` (same arguments and
-/// result) compiled for AVX2 where the CPU has it, else as built: its loops then use wider
-/// registers. Rust never fuses a multiply and an add, so the result is bit-identical either way.
-macro_rules! avx2_dispatch {
-    ($(#[$m:meta])* $vis:vis fn $name:ident / $avx:ident = $body:ident ($($a:ident: $t:ty),*) -> $r:ty) => {
-        #[cfg(target_arch = "x86_64")]
-        #[target_feature(enable = "avx2")]
-        fn $avx($($a: $t),*) -> $r {
-            $body($($a),*)
-        }
-        $(#[$m])*
-        $vis fn $name($($a: $t),*) -> $r {
-            #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of
-                // the target feature.
-                return unsafe { $avx($($a),*) };
-            }
-            $body($($a),*)
-        }
-    };
-}
-
-avx2_dispatch!(fn lane_dot / lane_dot_avx2 = lane_dot_body(a: &[f64], b: &[f64]) -> f64);
+pmc_motion::avx2_dispatch!(fn lane_dot / lane_dot_avx2 = lane_dot_body(a: &[f64], b: &[f64]) -> f64);
 
 /// Period (frames) of a smoothed, centred T x D signal and its normalised autocorrelation there,
 /// by the rule of [`periodicity_count`]; `None` when the autocorrelation never drops below zero
@@ -162,7 +139,7 @@ fn smooth_kernel_body(frames: &[f32], d: usize, w: &[f64], x: &mut [f64]) {
     }
 }
 
-avx2_dispatch!(fn smooth_kernel / smooth_kernel_avx2 = smooth_kernel_body(frames: &[f32], d: usize, w: &[f64], x: &mut [f64]) -> ());
+pmc_motion::avx2_dispatch!(fn smooth_kernel / smooth_kernel_avx2 = smooth_kernel_body(frames: &[f32], d: usize, w: &[f64], x: &mut [f64]) -> ());
 
 /// First principal component scores of a centred T x D signal (power iteration from a fixed
 /// start, so deterministic).
@@ -186,7 +163,7 @@ fn covariance_body(x: &[f64], d: usize, c: &mut [f64]) {
     }
 }
 
-avx2_dispatch!(fn covariance / covariance_avx2 = covariance_body(x: &[f64], d: usize, c: &mut [f64]) -> ());
+pmc_motion::avx2_dispatch!(fn covariance / covariance_avx2 = covariance_body(x: &[f64], d: usize, c: &mut [f64]) -> ());
 
 /// Unit direction of the first principal component of a centred T x D signal.
 pub(crate) fn first_direction(x: &[f64], d: usize) -> Vec<f64> {

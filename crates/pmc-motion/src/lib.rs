@@ -20,6 +20,7 @@
 //! Architecture invariant: this crate does no I/O and depends on no other pmc crate.
 
 mod dataset;
+mod dispatch;
 pub mod dtw;
 pub mod preprocess;
 mod sequence;

@@ -300,23 +300,11 @@ fn ratio_errors_body(d: &[Limb; LIMBS.len()], r2: &[f64; PADDED], err: &mut [f64
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn ratio_errors_avx2(d: &[Limb; LIMBS.len()], r2: &[f64; PADDED], err: &mut [f64; PADDED], den: &mut [f64; PADDED]) {
-    ratio_errors_body(d, r2, err, den)
-}
-
-/// [`ratio_errors_body`] compiled for AVX2 where the CPU has it: Rust never fuses a multiply
-/// and an add, so the bits are the same either way.
-fn ratio_errors(d: &[Limb; LIMBS.len()], r2: &[f64; PADDED], err: &mut [f64; PADDED], den: &mut [f64; PADDED]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of the
-        // target feature.
-        return unsafe { ratio_errors_avx2(d, r2, err, den) };
-    }
-    ratio_errors_body(d, r2, err, den)
-}
+crate::avx2_dispatch!(
+    /// [`ratio_errors_body`] compiled for AVX2 where the CPU has it: Rust never fuses a multiply
+    /// and an add, so the bits are the same either way.
+    fn ratio_errors / ratio_errors_avx2 = ratio_errors_body(d: &[Limb; LIMBS.len()], r2: &[f64; PADDED], err: &mut [f64; PADDED], den: &mut [f64; PADDED]) -> ()
+);
 
 /// Each frame's width/height ratio as per-frame normalisation lost it, re-estimated from limb-length
 /// constancy: with normalised limb vectors (dx, dy) the true squared lengths are proportional to

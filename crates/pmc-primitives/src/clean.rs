@@ -67,9 +67,15 @@ fn median7(v: &[f64]) -> f64 {
 /// The median of a window (sorted in place unless it has 7 values).
 fn median_in_place(v: &mut [f64]) -> f64 {
     if v.len() == 7 {
-        return median7(v);
+        median7(v)
+    } else {
+        median_by_insertion(v)
     }
-    // Small windows: insertion sort is fastest and deterministic.
+}
+
+/// The median of a window after sorting it in place by insertion (deterministic; for the short
+/// windows at a sequence's ends).
+fn median_by_insertion(v: &mut [f64]) -> f64 {
     for i in 1..v.len() {
         let x = v[i];
         let mut k = i;
@@ -185,20 +191,16 @@ pub fn repair(xy: &mut [[f64; 2]], j: usize, p: &CleanParams) -> CleanReport {
 mod tests {
     use super::*;
 
-    fn median_by_sorting(v: &[f64]) -> f64 {
-        let mut s = v.to_vec();
-        s.sort_by(|a, b| a.total_cmp(b));
-        s[3]
-    }
-
     #[test]
     fn median_of_seven_is_the_sorted_middle() {
         // Every 0-1 input (the 0-1 principle: a network that sorts these sorts everything).
         for bits in 0u32..128 {
             let v: Vec<f64> = (0..7).map(|i| ((bits >> i) & 1) as f64).collect();
-            assert_eq!(median7(&v), median_by_sorting(&v), "{v:?}");
+            let mut s = v.clone();
+            s.sort_by(|a, b| a.total_cmp(b));
+            assert_eq!(median7(&v), s[3], "{v:?}");
         }
-        // Values with ties, and bit-identical to the insertion sort the other windows use.
+        // Values with ties: bit-identical to the insertion sort the other windows use.
         let mut x = 12345u64;
         for _ in 0..2000 {
             let v: Vec<f64> = (0..7)
@@ -207,19 +209,7 @@ mod tests {
                     ((x >> 33) % 9) as f64 * 0.5 - 2.0
                 })
                 .collect();
-            let mut w = v.clone();
-            let by_insertion = {
-                let mut u = v.clone();
-                for i in 1..u.len() {
-                    let mut k = i;
-                    while k > 0 && u[k - 1] > u[k] {
-                        u.swap(k - 1, k);
-                        k -= 1;
-                    }
-                }
-                u[3]
-            };
-            assert_eq!(median_in_place(&mut w).to_bits(), by_insertion.to_bits(), "{v:?}");
+            assert_eq!(median_in_place(&mut v.clone()).to_bits(), median_by_insertion(&mut v.clone()).to_bits(), "{v:?}");
         }
     }
 

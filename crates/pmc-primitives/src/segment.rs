@@ -92,28 +92,16 @@ pub struct Segmentation {
     pub cost: f64,
 }
 
-/// Runs the DP on frame-major data `y` (T frames x `d` coordinates). Returns `None` when no
-/// segmentation with lengths in [min_len, max_len] exists (or T = 0), or when a cost slice is
-/// shorter than documented.
-///
-/// Compiled a second time for AVX2 and chosen after a runtime CPU check: the per-coordinate
-/// loops then use wider registers. Rust never fuses a multiply and an add, and the projection is
-/// summed over coordinates in order in both builds, so the result is bit-identical either way.
-pub fn segment(y: &[f64], d: usize, opt: &DpOptions) -> Option<Segmentation> {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        // SAFETY: the CPU supports AVX2 (checked just above), the only requirement of the
-        // target feature.
-        return unsafe { segment_avx2(y, d, opt) };
-    }
-    segment_body(y, d, opt)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn segment_avx2(y: &[f64], d: usize, opt: &DpOptions) -> Option<Segmentation> {
-    segment_body(y, d, opt)
-}
+pmc_motion::avx2_dispatch!(
+    /// Runs the DP on frame-major data `y` (T frames x `d` coordinates). Returns `None` when no
+    /// segmentation with lengths in [min_len, max_len] exists (or T = 0), or when a cost slice is
+    /// shorter than documented.
+    ///
+    /// Compiled a second time for AVX2 and chosen after a runtime CPU check: the per-coordinate
+    /// loops then use wider registers. The projection is summed over coordinates in order in
+    /// both builds, so the result is bit-identical either way.
+    pub fn segment / segment_avx2 = segment_body(y: &[f64], d: usize, opt: &DpOptions) -> Option<Segmentation>
+);
 
 #[inline(always)]
 fn segment_body(y: &[f64], d: usize, opt: &DpOptions) -> Option<Segmentation> {
